@@ -1,0 +1,187 @@
+"""``rollnoise`` command line.
+
+Every bad argument is reported on one line (``rollnoise: error: ...``) with exit code 2 and
+no traceback; outputs are validated before anything is written and then written atomically.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from . import CASE_NAMES, case, freqdomain, plots, spectra, track, validate
+from .damping import MODELS, Damping
+
+
+class UsageError(Exception):
+    pass
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):          # one line, exit code 2
+        raise UsageError(message)
+
+
+def _scenario(args, name):
+    s = case(name)
+    changes = {}
+    if getattr(args, "damping", None):
+        changes["track"] = s.track.with_(damping=Damping(args.damping))
+    if getattr(args, "roughness_offset_db", None) is not None:
+        changes["roughness_offset_db"] = args.roughness_offset_db
+    return s.replace(**changes) if changes else s
+
+
+def _fd_options(args) -> dict:
+    opts = {"extended": args.extended, "rigid_mass": args.rigid_mass}
+    if args.x_response is not None:
+        opts["x_response_m"] = args.x_response
+    return opts
+
+
+def _band_limits(args):
+    f_lo = validate.positive("--f-min", args.f_min, "Hz")
+    f_hi = validate.positive("--f-max", args.f_max, "Hz")
+    if f_hi <= f_lo:
+        raise ValueError(f"--f-max = {f_hi:g}: must be > --f-min = {f_lo:g} Hz")
+    return f_lo, f_hi
+
+
+def _predict_one(args, name):
+    s = _scenario(args, name)
+    f_lo, f_hi = _band_limits(args)
+    opts = _fd_options(args)
+    centres, levels = freqdomain.predict_bands(s, f_lo, f_hi, **opts)
+    freqs = np.geomspace(f_lo, f_hi, 2000)
+    res = freqdomain.predict(s, freqs, **opts)
+    doc = {
+        "case": name, "model": "extended FD" if args.extended else "FD (paper eqs. 3-5)",
+        "options": opts, "speed_mps": s.speed_mps, "pad_stiffness_npm": s.track.pad.stiffness_npm,
+        "damping": s.track.damping.model, "contact_stiffness_npm": s.contact_stiffness,
+        "pinned_pinned_hz": track.pinned_pinned_frequency(s.track),
+        "band_centres_hz": centres, "band_nominal_hz": spectra.nominal(centres),
+        "band_levels_db": levels,
+        "references": {k: f"{v[0]:g} {v[1]}" for k, v in spectra.REFERENCES.items()},
+    }
+    return s, centres, levels, freqs, res, doc
+
+
+def cmd_predict(args):
+    names = list(CASE_NAMES) if args.case == "all" else [args.case]
+    for n in names:
+        case(n)                                   # validate every name before any work
+    if args.case == "all" and not args.out:
+        raise ValueError("--out: required with --case all (a directory for the figures and JSON)")
+    results, docs = {}, {}
+    for name in names:
+        _, centres, levels, freqs, res, doc = _predict_one(args, name)
+        results[name] = (centres, levels)
+        docs[name] = doc
+        for png in ([Path(args.out) / f"{name}.png"] if args.out else []) + ([args.plot] if args.plot else []):
+            plots.save_figure(plots.fd_case_figure(name, freqs, res.psd("force"), centres, levels), png)
+        if args.out:
+            plots.write_json(Path(args.out) / f"{name}.json", doc)
+        if args.json:
+            plots.write_json(args.json, doc)
+        _print_levels(name, centres, levels)
+    if args.out and len(names) > 1:
+        plots.save_figure(plots.fd_overview_figure(results), Path(args.out) / "fd_overview.png")
+        plots.write_json(Path(args.out) / "summary.json", docs)
+        print(f"wrote {len(names)} cases to {args.out}/")
+
+
+def _print_levels(name, centres, levels):
+    print(f"{name}: band [Hz]  force [dB re 1 N]  rail vel [dB re 1e-9 m/s]  wheel vel")
+    for c, lf, lr, lw in zip(spectra.nominal(centres), levels["force"], levels["rail_velocity"],
+                             levels["wheel_velocity"]):
+        print(f"  {c:7g} {lf:7.1f} {lr:7.1f} {lw:7.1f}")
+
+
+def cmd_receptance(args):
+    s = _scenario(args, args.case)
+    tr = s.track
+    if args.spacing is not None:
+        tr = tr.with_(spacing_m=args.spacing)
+    if args.pad_stiffness is not None:
+        tr = tr.with_(pad=tr.pad.__class__(args.pad_stiffness, tr.pad.loss_factor, tr.pad.f_ref_hz))
+    f_lo, f_hi = _band_limits(args)
+    n = validate.integer("--points", args.points, 2, 200000)
+    freqs = np.geomspace(f_lo, f_hi, n)
+    xf = tr.spacing_m / 2 if args.x_force is None else args.x_force
+    xr = xf if args.x_response is None else args.x_response
+    supports = track.SUPPORTS if args.support == "all" else (args.support,)
+    curves = {sup: track.receptance(tr, freqs, xf, xr, support=sup) for sup in supports}
+    doc = {"case": args.case, "spacing_m": tr.spacing_m, "pad_stiffness_npm": tr.pad.stiffness_npm,
+           "damping": tr.damping.model, "x_force_m": xf, "x_response_m": xr,
+           "pinned_pinned_hz": track.pinned_pinned_frequency(tr), "freqs_hz": freqs,
+           "receptance_m_per_n": {k: {"real": v.real, "imag": v.imag} for k, v in curves.items()}}
+    if args.json:
+        plots.write_json(args.json, doc)
+    if args.plot:
+        plots.save_figure(plots.receptance_figure(
+            freqs, curves, f"rail receptance, force at {xf:g} m, response at {xr:g} m (d = {tr.spacing_m:g} m)"),
+            args.plot)
+    print(f"pinned-pinned frequency of the model: {doc['pinned_pinned_hz']:.1f} Hz")
+    for k, v in curves.items():
+        i = int(np.argmax(np.abs(v)))
+        print(f"{k}: max |alpha| = {20 * np.log10(np.abs(v[i])):.1f} dB re 1 m/N at {freqs[i]:.1f} Hz")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="rollnoise", description="Railway rolling-noise simulation")
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    def common(sp, default_case="stiff-300"):
+        sp.add_argument("--case", default=default_case,
+                        help=f"paper case <soft|stiff>-<km/h>, e.g. {', '.join(CASE_NAMES)}")
+        sp.add_argument("--damping", choices=MODELS, help="damping model (default: causal)")
+        sp.add_argument("--roughness-offset-db", type=float, dest="roughness_offset_db",
+                        help="rail roughness relative to the ISO 3095 limit [dB] (default -10)")
+        sp.add_argument("--f-min", type=float, default=50.0, dest="f_min", help="[Hz]")
+        sp.add_argument("--f-max", type=float, default=10000.0, dest="f_max", help="[Hz]")
+        sp.add_argument("--json", help="write results as JSON")
+        sp.add_argument("--plot", help="write a PNG figure")
+
+    sp = sub.add_parser("predict", help="frequency-domain prediction (paper eqs. 3-5)")
+    common(sp)
+    sp.add_argument("--out", help="directory for per-case PNG/JSON (required with --case all)")
+    sp.add_argument("--extended", action="store_true",
+                    help="extended FD: discrete-support rail and rotating wheel")
+    sp.add_argument("--x-response", type=float, dest="x_response",
+                    help="extended FD: contact position in the bay [m] (default midspan)")
+    sp.add_argument("--rigid-mass", action="store_true", dest="rigid_mass",
+                    help="include the wheel's rigid-mass term")
+    sp.set_defaults(func=cmd_predict)
+
+    sp = sub.add_parser("receptance", help="track receptance")
+    common(sp)
+    sp.add_argument("--support", default="all", choices=track.SUPPORTS + ("all",))
+    sp.add_argument("--x-force", type=float, dest="x_force", help="[m], default midspan")
+    sp.add_argument("--x-response", type=float, dest="x_response", help="[m], default = x-force")
+    sp.add_argument("--spacing", type=float, help="sleeper spacing [m]")
+    sp.add_argument("--pad-stiffness", type=float, dest="pad_stiffness", help="[N/m]")
+    sp.add_argument("--points", type=int, default=2000)
+    sp.set_defaults(func=cmd_receptance)
+    return p
+
+
+def main(argv=None) -> int:
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+        args.func(args)
+    except (UsageError, ValueError) as exc:
+        print(f"rollnoise: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        return 130
+    except BrokenPipeError:           # output piped into e.g. `head`
+        sys.stderr.close()
+        return 0
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

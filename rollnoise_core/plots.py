@@ -1,0 +1,130 @@
+"""Figures (matplotlib, Agg backend) and atomic file output."""
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from . import spectra  # noqa: E402
+
+LEVEL_LABELS = {
+    "force": "contact force [dB re 1 N]",
+    "rail_velocity": "rail velocity [dB re 1e-9 m/s]",
+    "wheel_velocity": "wheel velocity [dB re 1e-9 m/s]",
+    "rail_acceleration": "rail acceleration [dB re 1e-6 m/s²]",
+    "wheel_acceleration": "wheel acceleration [dB re 1e-6 m/s²]",
+}
+
+
+def write_atomic(path, data: bytes | str) -> Path:
+    """Write a whole file or nothing: a temporary file in the same directory, then rename."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    mode = "wb" if isinstance(data, bytes) else "w"
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, mode) as fh:
+            fh.write(data)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
+
+
+def write_json(path, obj) -> Path:
+    return write_atomic(path, json.dumps(obj, indent=1, default=_json_default) + "\n")
+
+
+def _json_default(x):
+    if isinstance(x, np.ndarray):
+        return x.tolist()
+    if isinstance(x, (np.floating, np.integer)):
+        return x.item()
+    raise TypeError(f"not JSON serialisable: {type(x).__name__}")
+
+
+def save_figure(fig, path) -> Path:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=path.suffix or ".png")
+    os.close(fd)
+    try:
+        fig.savefig(tmp, dpi=110)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    finally:
+        plt.close(fig)
+    return path
+
+
+def band_axis(ax, centres):
+    labels = spectra.nominal(centres)
+    step = max(1, len(centres) // 12)
+    ax.set_xscale("log")
+    ax.set_xticks(centres[::step])
+    ax.set_xticklabels([f"{x:g}" for x in labels[::step]], rotation=45)
+    ax.minorticks_off()
+    ax.set_xlabel("1/3-octave band [Hz]")
+    ax.grid(True, alpha=0.3)
+
+
+def fd_case_figure(name: str, freqs, force_psd, centres, levels: dict):
+    """Narrowband force PSD and the band levels of force and rail/wheel vibration."""
+    fig, axs = plt.subplots(1, 3, figsize=(15, 4.4))
+    axs[0].semilogx(freqs, 10 * np.log10(force_psd))
+    axs[0].set_xlabel("frequency [Hz]")
+    axs[0].set_ylabel("contact force PSD [dB re 1 N²/Hz]")
+    axs[0].grid(True, which="both", alpha=0.3)
+    axs[1].plot(centres, levels["force"], "o-")
+    axs[1].set_ylabel(LEVEL_LABELS["force"])
+    band_axis(axs[1], centres)
+    axs[2].plot(centres, levels["rail_velocity"], "o-", label="rail")
+    axs[2].plot(centres, levels["wheel_velocity"], "s-", label="wheel")
+    axs[2].set_ylabel("velocity [dB re 1e-9 m/s]")
+    axs[2].legend()
+    band_axis(axs[2], centres)
+    fig.suptitle(f"Frequency-domain prediction, {name}")
+    fig.tight_layout()
+    return fig
+
+
+def fd_overview_figure(results: dict):
+    """All cases: force and rail/wheel velocity levels (one line per case)."""
+    fig, axs = plt.subplots(1, 3, figsize=(15, 4.4), sharex=True)
+    for name, (centres, lv) in results.items():
+        style = "-" if name.startswith("soft") else "--"
+        for ax, key in zip(axs, ("force", "rail_velocity", "wheel_velocity")):
+            ax.plot(centres, lv[key], style, marker=".", label=name)
+    for ax, key in zip(axs, ("force", "rail_velocity", "wheel_velocity")):
+        ax.set_ylabel(LEVEL_LABELS[key])
+        band_axis(ax, next(iter(results.values()))[0])
+    axs[0].legend(fontsize=8)
+    fig.suptitle("Frequency-domain model (paper eqs. 3-5): six cases")
+    fig.tight_layout()
+    return fig
+
+
+def receptance_figure(freqs, curves: dict, title: str):
+    fig, axs = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+    for label, a in curves.items():
+        axs[0].semilogx(freqs, 20 * np.log10(np.abs(a)), label=label)
+        axs[1].semilogx(freqs, np.degrees(np.angle(a)), label=label)
+    axs[0].set_ylabel("|receptance| [dB re 1 m/N]")
+    axs[1].set_ylabel("phase [deg]")
+    axs[1].set_xlabel("frequency [Hz]")
+    for ax in axs:
+        ax.grid(True, which="both", alpha=0.3)
+    axs[0].legend(fontsize=8)
+    fig.suptitle(title)
+    fig.tight_layout()
+    return fig

@@ -1,0 +1,187 @@
+"""Scenario: everything that defines one rolling-noise case, and the paper's presets.
+
+The paper (Nordborg & Koh) compares soft (100 MN/m) and stiff (1000 MN/m) rail pads at 200,
+300 and 400 km/h with rail roughness 10 dB below the TSI / ISO 3095 limit. Defaults and
+their sources:
+
+=======================  ==========================  =========================================
+item                     value                       source
+=======================  ==========================  =========================================
+rail                     UIC60, Timoshenko           PHYSICS.md §1.1 [V]
+pad loss factor          0.25                        rolland reference case [V]; paper silent [E]
+half-sleeper mass        162 kg                      rolland reference case [V]
+ballast                  50 MN/m, loss factor 1.0    rolland reference case [V]
+sleeper spacing          0.545 m                     chosen so that the model's own pinned-pinned
+                                                     frequency is 1246 Hz (paper: ~1250 Hz) [C]
+wheel                    R 0.46 m, 600 kg, modes     PHYSICS.md §2 -- modes are ESTIMATES [E]
+preload                  65 kN                       rolland / alex-nehls examples [V]
+rail-head crown radius   0.30 m                      EN 13674-1 60E1 [M]
+roughness                ISO 3095 limit - 10 dB,     paper; extension beyond 40 cm...3.15 mm
+                         CNOSSOS-extended            after CNOSSOS-EU [V]; wheel smooth [E]
+contact filter           hertz1d                     PHYSICS.md §3.3 [C]
+damping                  causal (Maxwell fit)        damping.py
+=======================  ==========================  =========================================
+"""
+from __future__ import annotations
+
+import dataclasses
+import re
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from . import contact, validate
+from .damping import Damping
+from .roughness import RoughnessSpectrum, combine, iso3095_limit
+from .track import Ballast, Pad, Rail, Sleeper, Track
+from .wheel import Wheel, WheelMode
+
+PADS_NPM = {"soft": 100e6, "stiff": 1000e6}
+SPEEDS_KMH = (200.0, 300.0, 400.0)
+PAPER_SPACING_M = 0.545
+KINEMATICS = ("moving", "stationary")
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One case.
+
+    speed_mps: train speed [m/s]; preload_n: static wheel load [N];
+    roughness_offset_db: shift applied to ``rail_roughness`` [dB];
+    wheel_roughness: None for a smooth wheel;
+    kinematics: ``moving`` (the contact point travels along the track) or ``stationary``
+    (the contact point stays put and the roughness is pulled through at ``speed_mps``: the
+    assumption of the frequency-domain model);
+    rotation: whether the wheel rotates at v/R (mode splitting)."""
+    name: str = "custom"
+    track: Track = field(default_factory=Track)
+    wheel: Wheel = field(default_factory=Wheel)
+    speed_mps: float = 300.0 / 3.6
+    preload_n: float = 65e3
+    crown_radius_m: float = 0.30
+    rail_roughness: RoughnessSpectrum = field(default_factory=lambda: iso3095_limit(extended=True))
+    roughness_offset_db: float = -10.0
+    wheel_roughness: RoughnessSpectrum | None = None
+    contact_filter: str = "hertz1d"
+    kinematics: str = "moving"
+    rotation: bool = True
+
+    def __post_init__(self):
+        validate.positive("speed_mps", self.speed_mps, "m/s")
+        validate.in_range("speed_mps", self.speed_mps, 0.0, 150.0, "m/s", lo_open=True)
+        validate.in_range("preload_n", self.preload_n, 1e3, 5e5, "N")
+        validate.positive("crown_radius_m", self.crown_radius_m, "m")
+        validate.in_range("roughness_offset_db", self.roughness_offset_db, -60.0, 40.0, "dB")
+        validate.choice("contact_filter", self.contact_filter, contact.FILTERS)
+        validate.choice("kinematics", self.kinematics, KINEMATICS)
+
+    def replace(self, **changes) -> "Scenario":
+        """A validated copy with ``changes`` (e.g. ``speed_mps=...``)."""
+        return replace(self, **changes)
+
+    @property
+    def speed_kmh(self) -> float:
+        return self.speed_mps * 3.6
+
+    # -- contact
+    @property
+    def patch(self) -> contact.ContactPatch:
+        return contact.contact_patch(self.preload_n, self.wheel.radius_m, self.crown_radius_m,
+                                     self.track.rail.young_pa, 0.3)
+
+    @property
+    def hertz_constant(self) -> float:
+        return self.patch.hertz_constant
+
+    @property
+    def contact_stiffness(self) -> float:
+        """Linearised Hertz stiffness k_H at the preload [N/m]."""
+        return contact.linear_stiffness(self.hertz_constant, self.preload_n)
+
+    @property
+    def static_compression(self) -> float:
+        return contact.static_compression(self.hertz_constant, self.preload_n)
+
+    # -- roughness
+    @property
+    def roughness(self) -> RoughnessSpectrum:
+        """Combined (rail + wheel) roughness spectrum, offset applied to the rail part."""
+        rail = self.rail_roughness.offset(self.roughness_offset_db)
+        return rail if self.wheel_roughness is None else combine(rail, self.wheel_roughness)
+
+    def filtered_roughness_psd(self, nu_cpm) -> np.ndarray:
+        """Roughness PSD after the contact filter, G_x(nu) |H(2 pi nu)|^2 [m^3]."""
+        nu = np.asarray(nu_cpm, dtype=float)
+        return self.roughness.psd(nu) * contact.filter_power(
+            2 * np.pi * nu, self.patch.rolling_semi_axis_m, self.contact_filter)
+
+    def roughness_time_psd(self, freqs_hz) -> np.ndarray:
+        """Contact-filtered roughness seen in time at speed v: G_x(f/v)|H|^2 / v [m^2/Hz]."""
+        f = np.asarray(freqs_hz, dtype=float)
+        return self.filtered_roughness_psd(f / self.speed_mps) / self.speed_mps
+
+    # -- serialisation
+    def to_dict(self) -> dict:
+        return _encode(self)
+
+    @classmethod
+    def from_dict(cls, data: dict) -> "Scenario":
+        return _decode(cls, data)
+
+
+def paper_case(pad: str, speed_kmh: float) -> Scenario:
+    """The paper's case ``pad`` in {'soft', 'stiff'} at ``speed_kmh`` (any speed > 0 is
+    accepted; the paper uses 200, 300, 400 km/h)."""
+    validate.choice("pad", pad, tuple(PADS_NPM))
+    v = validate.in_range("speed_kmh", speed_kmh, 0.0, 540.0, "km/h", lo_open=True)
+    track = Track(pad=Pad(PADS_NPM[pad]), spacing_m=PAPER_SPACING_M)
+    return Scenario(name=f"{pad}-{v:g}", track=track, speed_mps=v / 3.6)
+
+
+CASE_NAMES = tuple(f"{p}-{int(v)}" for p in PADS_NPM for v in SPEEDS_KMH)
+
+
+def case(name: str) -> Scenario:
+    """Parse a case name such as ``stiff-300`` (pad-speed in km/h)."""
+    m = re.fullmatch(r"(soft|stiff)-(\d+(?:\.\d+)?)", str(name))
+    if not m:
+        raise ValueError(f"case = {name!r}: must be <soft|stiff>-<speed km/h>, e.g. "
+                         + ", ".join(CASE_NAMES))
+    return paper_case(m.group(1), float(m.group(2)))
+
+
+# ----------------------------------------------------------------------------------------
+# JSON-able encoding of the (nested, frozen) dataclasses
+
+_TYPES = {t.__name__: t for t in (Scenario, Track, Rail, Pad, Sleeper, Ballast, Damping, Wheel,
+                                  WheelMode, RoughnessSpectrum)}
+
+
+def _encode(obj):
+    if dataclasses.is_dataclass(obj):
+        out = {"__type__": type(obj).__name__}
+        for f in dataclasses.fields(obj):
+            out[f.name] = _encode(getattr(obj, f.name))
+        return out
+    if isinstance(obj, (tuple, list)):
+        return [_encode(x) for x in obj]
+    if isinstance(obj, float) and not np.isfinite(obj):
+        return str(obj)
+    return obj
+
+
+def _decode(expected, data):
+    if isinstance(data, dict) and "__type__" in data:
+        cls = _TYPES.get(data["__type__"])
+        if cls is None:
+            raise ValueError(f"scenario: unknown type {data['__type__']!r}")
+        kwargs = {}
+        for f in dataclasses.fields(cls):
+            if f.name in data:
+                kwargs[f.name] = _decode(None, data[f.name])
+        return cls(**kwargs)
+    if isinstance(data, list):
+        return tuple(_decode(None, x) for x in data)
+    if isinstance(data, str) and data in ("inf", "-inf"):
+        return float(data)
+    return data
