@@ -14,13 +14,15 @@ Models
     element's reference frequency ``f_ref`` and the real stiffness everywhere; the loss
     grows in proportion to frequency.
 ``causal`` (default)
-    A generalised Maxwell body (a spring in parallel with Maxwell spring-dashpot arms,
-    relaxation frequencies three per decade) fitted by non-negative least squares to
-    ``1 + i eta`` over a stated band, so that it is causal and passive by construction
-    (every arm has a non-negative stiffness). By the Kramers-Kronig relations a constant loss
-    factor cannot come with a constant real stiffness: the fit trades the two off, and for
-    large loss factors (pads 0.25, ballast 1.0) the real stiffness varies across the band.
-    :func:`deviation` reports by how much (README "Damping").
+    A generalised Maxwell body (a static spring in parallel with Maxwell spring-dashpot
+    arms, relaxation frequencies three per decade from a decade below to a decade above a
+    stated band) fitted by non-negative least squares to ``1 + i eta`` over that band, so that
+    it is causal and passive by construction (every arm has a non-negative stiffness). The
+    static spring is held at >= ``STATIC_FLOOR`` of the nominal stiffness [E]; without that
+    floor the fit for eta >= 0.25 relaxes to zero static stiffness. By the Kramers-Kronig
+    relations a constant loss factor cannot come with a constant real stiffness: the fit
+    trades the two off, and for large loss factors (pads 0.25, ballast 1.0) the real stiffness
+    varies across the band. :func:`deviation` reports by how much (README "Damping").
 """
 from __future__ import annotations
 
@@ -33,6 +35,7 @@ from scipy.optimize import nnls
 from . import validate
 
 MODELS = ("hysteretic", "viscous", "causal")
+STATIC_FLOOR = 0.5
 
 
 @dataclass(frozen=True)
@@ -55,8 +58,9 @@ def _maxwell_fit(eta: float, f_lo: float, f_hi: float) -> tuple[np.ndarray, np.n
     f = np.logspace(np.log10(f_lo), np.log10(f_hi), 200)
     cols = _arms(f, f_relax)
     a = np.concatenate([cols.real, cols.imag / eta], axis=0)
-    b = np.ones(2 * f.size)
+    b = np.ones(2 * f.size) - STATIC_FLOOR * a[:, 0]
     weights, _ = nnls(a, b)
+    weights[0] += STATIC_FLOOR
     return weights, f_relax
 
 
