@@ -22,7 +22,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import brentq
 from scipy.special import ellipe, ellipk, j1
 
 from . import validate
@@ -55,6 +54,8 @@ def contact_patch(preload_n: float, wheel_radius_m: float, crown_radius_m: float
     if ratio - 1.0 < 1e-9:
         m = 0.0
     else:
+        from scipy.optimize import brentq      # lazy: keeps the simulator's start-up short
+
         def eq(m):
             kk, ee = ellipk(m), ellipe(m)
             return (ee / (1.0 - m) - kk) / (kk - ee) - ratio

@@ -30,7 +30,6 @@ from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
-from scipy.optimize import nnls
 
 from . import validate
 
@@ -53,6 +52,7 @@ class Damping:
 @lru_cache(maxsize=64)
 def _maxwell_fit(eta: float, f_lo: float, f_hi: float) -> tuple[np.ndarray, np.ndarray]:
     """Arm stiffnesses (first entry: the static spring) and relaxation frequencies [Hz]."""
+    from scipy.optimize import nnls          # lazy: keeps the simulator's start-up short
     n_dec = np.log10(f_hi / f_lo) + 2.0
     f_relax = np.logspace(np.log10(f_lo) - 1.0, np.log10(f_hi) + 1.0, int(round(3 * n_dec)) + 1)
     f = np.logspace(np.log10(f_lo), np.log10(f_hi), 200)

@@ -23,6 +23,7 @@ from functools import lru_cache
 from importlib import resources
 
 import numpy as np
+import scipy.fft
 
 from . import validate
 from .spectra import HALF_BAND, band_power
@@ -185,7 +186,7 @@ class RoughnessStream:
         self.fir = h
         self.n_fft = n_fft
         self.block = n_fft - n_fir + 1
-        self._h_spec = np.fft.rfft(h, n_fft)
+        self._h_spec = scipy.fft.rfft(h, n_fft)
         self._noise_tail = self._noise(-1)[-(n_fir - 1):]
         self._noise_block = 0
         self._out = np.empty(0)
@@ -196,7 +197,7 @@ class RoughnessStream:
 
     def _produce(self):
         w = np.concatenate([self._noise_tail, self._noise(self._noise_block)])
-        y = np.fft.irfft(np.fft.rfft(w, self.n_fft) * self._h_spec, self.n_fft)[self.fir.size - 1:]
+        y = scipy.fft.irfft(scipy.fft.rfft(w, self.n_fft) * self._h_spec, self.n_fft)[self.fir.size - 1:]
         self._noise_tail = w[-(self.fir.size - 1):]
         self._noise_block += 1
         self._out = np.concatenate([self._out, y[:self.block]])

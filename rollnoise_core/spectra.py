@@ -13,7 +13,6 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy import signal
 
 from . import validate
 
@@ -82,6 +81,7 @@ def band_levels(freqs, psd, centres, quantity: str) -> np.ndarray:
 
 def welch(x, fs_hz: float, nperseg: int, overlap: float = 0.5) -> tuple[np.ndarray, np.ndarray]:
     """One-sided Welch PSD with a Hann window and block (mean) averaging."""
+    from scipy import signal
     nperseg = validate.integer("nperseg", nperseg, 8)
     noverlap = int(round(validate.in_range("overlap", overlap, 0.0, 1.0, hi_open=True) * nperseg))
     return signal.welch(np.asarray(x, dtype=float), fs=fs_hz, window="hann", nperseg=nperseg,
@@ -90,6 +90,7 @@ def welch(x, fs_hz: float, nperseg: int, overlap: float = 0.5) -> tuple[np.ndarr
 
 def h1_estimate(x, y, fs_hz: float, nperseg: int, overlap: float = 0.5):
     """H1 transfer function estimate S_xy / S_xx (x input, y output), and the coherence."""
+    from scipy import signal
     noverlap = int(round(overlap * nperseg))
     kw = dict(fs=fs_hz, window="hann", nperseg=nperseg, noverlap=noverlap, detrend=False)
     f, sxx = signal.welch(x, **kw)
@@ -128,7 +129,8 @@ class RunningWelch:
         validate.choice("averaging", self.averaging, ("block", "exponential"))
         validate.positive("tau_segments", self.tau_segments)
         self.noverlap = int(round(self.overlap * self.nperseg))
-        self.window = signal.get_window("hann", self.nperseg)
+        # periodic Hann window, as scipy.signal.get_window("hann", n) and welch use
+        self.window = 0.5 - 0.5 * np.cos(2 * np.pi * np.arange(self.nperseg) / self.nperseg)
         self.scale = 1.0 / (self.fs_hz * np.sum(self.window ** 2))
         self.freqs = np.fft.rfftfreq(self.nperseg, 1.0 / self.fs_hz)
         self._buf = np.empty(0)

@@ -26,8 +26,6 @@ from __future__ import annotations
 from dataclasses import dataclass, field, replace
 
 import numpy as np
-from scipy.linalg import solve_toeplitz
-from scipy.optimize import brentq, minimize_scalar
 
 from . import validate
 from .damping import Damping, modulus_factor
@@ -293,6 +291,7 @@ def heckl_receptance(track: Track, freqs_hz, x_force: float, x_response: float,
     """Heckl's superposition with ``n_supports`` discrete supports centred on the force bay
     (free rail beyond them), solved numerically; the Toeplitz system per frequency is
     ``(I + K_s G) u = g(x_n - x_F)``, ``G_mn = g((m - n) d)``."""
+    from scipy.linalg import solve_toeplitz
     f = validate.frequencies("freqs_hz", freqs_hz)
     n_supports = validate.integer("n_supports", n_supports, 3, 4001)
     d = track.spacing_m
@@ -366,6 +365,7 @@ def pinned_pinned_formula(rail: Rail, spacing_m: float, theory: str = "timoshenk
 def pinned_pinned_frequency(track: Track) -> float:
     """The model's own pinned-pinned frequency [Hz]: the peak of the midspan point
     receptance of the infinite periodic track near the free-rail estimate."""
+    from scipy.optimize import minimize_scalar
     d = track.spacing_m
     f0 = pinned_pinned_formula(track.rail, d)
 
@@ -382,6 +382,7 @@ def pinned_pinned_frequency(track: Track) -> float:
 
 def spacing_for_pinned_pinned(track: Track, f_target_hz: float) -> float:
     """Sleeper spacing [m] at which the model's pinned-pinned frequency is f_target_hz."""
+    from scipy.optimize import brentq
     f_target_hz = validate.positive("f_target_hz", f_target_hz, "Hz")
     return float(brentq(lambda d: pinned_pinned_frequency(track.with_(spacing_m=d)) - f_target_hz,
                         0.35, 0.9, xtol=1e-5))

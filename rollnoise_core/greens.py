@@ -1,0 +1,184 @@
+"""Moving-point Green's function of the track: the rail table of the time-domain engine.
+
+For a contact point moving at speed v over the periodic track (PHYSICS.md §1.6),
+
+    y_r(t_n) = sum_{j=0}^{L-1} h(xi_{n-j}, j) F_{n-j},
+    h(xi, j) = g_r(xi + v j dt, xi, j dt),
+
+where ``xi`` is the position within the bay at which the force was applied and ``g_r`` the
+band-limited rail impulse response: ``h(xi, j) = (1/N) sum_k G(xi + v j dt, xi, w_k)
+exp(i w_k j dt) T(f_k)`` over the two-sided DFT grid ``f_k = k fs / N`` (the inverse DFT of
+the receptance, so that a constant force F gives ``G(w = 0) F``). ``G`` is the closed-form
+receptance of the infinite periodic track (track.py) or of the continuous track; the damping
+must be causal (damping.py) so that truncating ``h`` to ``j >= 0`` loses nothing. ``T`` is a
+cos^2 taper from 0.45 fs to fs/2 that removes the Gibbs ringing of the Nyquist cut.
+
+The table is not built from finite elements, so there is no element "bubble" term: the
+analytical receptance has no elements; its sampling in ``xi`` (``n_bins`` per bay, rows
+blended linearly) plays that role, and its bin-passing line is measured in the tests.
+
+Tables are cached on disk (``ROLLNOISE_CACHE`` or ``~/.cache/rollnoise``) under the SHA-256
+of everything they depend on.
+"""
+from __future__ import annotations
+
+import hashlib
+import os
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from . import kernels, track, validate
+from .track import Track
+
+VERSION = 1
+SUPPORTS = ("discrete", "continuous")
+TAPER_START = 0.45       # fraction of fs
+
+
+@dataclass(frozen=True)
+class TableSpec:
+    """What the table depends on besides the track.
+
+    support: ``discrete`` or ``continuous``; speed_mps: contact speed (0 = stationary contact
+    at ``x_contact_m`` within the bay); fs_hz: sample rate; n_lags: impulse-response length L;
+    n_bins: source positions per bay; n_fft: DFT length (time-aliasing period n_fft/fs)."""
+    support: str
+    speed_mps: float
+    fs_hz: float
+    n_lags: int
+    n_bins: int = 32
+    x_contact_m: float = 0.0
+    n_fft: int = 0
+
+    def __post_init__(self):
+        validate.choice("support", self.support, SUPPORTS)
+        validate.nonnegative("speed_mps", self.speed_mps, "m/s")
+        validate.positive("fs_hz", self.fs_hz, "Hz")
+        validate.integer("n_lags", self.n_lags, 16, 1 << 20)
+        validate.integer("n_bins", self.n_bins, 1, 1024)
+        if self.n_fft == 0:
+            n = max(4 * self.n_lags, int(0.16 * self.fs_hz))
+            object.__setattr__(self, "n_fft", 1 << int(np.ceil(np.log2(n))))
+        validate.integer("n_fft", self.n_fft, 2 * self.n_lags)
+
+    @property
+    def rows(self) -> int:
+        """Number of source rows actually needed (1 when h does not depend on xi)."""
+        return 1 if (self.support == "continuous" or self.speed_mps == 0.0) else self.n_bins
+
+
+def frequency_grid(spec: TableSpec) -> tuple[np.ndarray, np.ndarray]:
+    """One-sided DFT frequencies (f_0 replaced by a tiny positive value, where the closed
+    forms are evaluated for the static limit) and the Nyquist taper T(f)."""
+    n = spec.n_fft
+    f = np.arange(n // 2 + 1) * spec.fs_hz / n
+    x = f / spec.fs_hz
+    taper = np.where(x <= TAPER_START, 1.0,
+                     np.cos(0.5 * np.pi * (x - TAPER_START) / (0.5 - TAPER_START)) ** 2)
+    f[0] = 1e-3 * spec.fs_hz / n
+    return f, taper
+
+
+def build_table(tr: Track, spec: TableSpec, progress=None) -> np.ndarray:
+    """The table h[row, lag] [m/N] (see module docstring); ``progress(fraction)`` is called
+    while it builds."""
+    f, taper = frequency_grid(spec)
+    d = tr.spacing_m
+    if spec.speed_mps == 0.0:                       # stationary contact: one inverse DFT
+        g = track.receptance(tr, f, spec.x_contact_m, spec.x_contact_m, support=spec.support)
+        if progress:
+            progress(1.0)
+        return np.fft.irfft(g * taper, spec.n_fft)[None, :spec.n_lags].copy()
+    weights = np.full(f.size, 2.0 / spec.n_fft) * taper        # two-sided inverse-DFT sum
+    weights[[0, -1]] *= 0.5
+    step = spec.speed_mps / spec.fs_hz
+    rot = np.exp(2j * np.pi * f * (1.0 / spec.fs_hz))
+    rot[0] = 1.0
+    if spec.support == "continuous":
+        waves = track.beam_waves(tr, f, track.foundation_stiffness(tr, f))
+        zero = np.zeros((1, 1, 2, f.size), complex)
+        out = kernels.moving_green_table(np.zeros(1), step, d, spec.n_lags, waves.k, waves.amp,
+                                         zero, zero, weights, rot)
+        if progress:
+            progress(1.0)
+        return out
+    pt = track.periodic_track(tr, f)
+    xi = np.arange(spec.rows) * d / spec.rows
+    n_bays = int(np.floor((d + (spec.n_lags - 1) * step) / d)) + 1
+    out = np.empty((spec.rows, spec.n_lags))
+    for s, x in enumerate(xi):
+        c_left, c_right = _bay_coefficients(pt, x, n_bays)
+        out[s] = kernels.moving_green_table(np.array([x]), step, d, spec.n_lags, pt.waves.k,
+                                            pt.waves.amp, c_left[None], c_right[None], weights, rot)[0]
+        if progress:
+            progress((s + 1) / spec.rows)
+    return out
+
+
+def _bay_coefficients(pt: track.PeriodicTrack, xi: float, n_bays: int):
+    """Amplitudes of the support-reaction waves in bays m = 0..n_bays-1 for a force at xi:
+    ``-K_s A_i L_i(m)`` (waves from supports left of x) and ``-K_s A_i R_i(m)`` (right)."""
+    c = pt.support_coefficients(xi)
+    c_mirror = pt.support_coefficients(pt.spacing - xi)
+    lam, mu, a, ks = pt.lam, pt.mu, pt.waves.amp, pt.ks
+    nf = lam.shape[1]
+    left = np.empty((n_bays, 2, nf), complex)
+    right = np.empty((n_bays, 2, nf), complex)
+    for i in range(2):
+        lsum = c_mirror[0] / (1.0 - lam[i] * mu[0]) + c_mirror[1] / (1.0 - lam[i] * mu[1])
+        for m in range(n_bays):
+            if m > 0:
+                lsum = lam[i] * lsum + c[0] * mu[0] ** (m - 1) + c[1] * mu[1] ** (m - 1)
+            left[m, i] = -ks * a[i] * lsum
+            right[m, i] = -ks * a[i] * (c[0] * mu[0] ** m / (1.0 - lam[i] * mu[0])
+                                        + c[1] * mu[1] ** m / (1.0 - lam[i] * mu[1]))
+    return left, right
+
+
+# ----------------------------------------------------------------------------------------
+# Cache
+
+
+def cache_dir() -> Path:
+    return Path(os.environ.get("ROLLNOISE_CACHE", Path.home() / ".cache" / "rollnoise"))
+
+
+def table_key(tr: Track, spec: TableSpec) -> str:
+    text = f"v{VERSION}|{tr!r}|{spec!r}|taper={TAPER_START}"
+    return hashlib.sha256(text.encode()).hexdigest()[:32]
+
+
+@dataclass(frozen=True)
+class TableInfo:
+    key: str
+    from_cache: bool
+    seconds: float
+    path: Path | None
+
+
+def moving_table(tr: Track, spec: TableSpec, progress=None, use_cache: bool = True):
+    """The table for (track, spec), from the disk cache when present. Returns (h, info)."""
+    t0 = time.perf_counter()
+    key = table_key(tr, spec)
+    path = cache_dir() / f"table-{key}.npy" if use_cache else None
+    if path is not None and path.exists():
+        try:
+            h = np.load(path)
+            if h.shape == (spec.rows, spec.n_lags):
+                return h, TableInfo(key, True, time.perf_counter() - t0, path)
+        except (OSError, ValueError):
+            pass                                   # unreadable cache entry: rebuild it
+    h = build_table(tr, spec, progress)
+    if path is not None:
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            tmp = path.with_suffix(f".{os.getpid()}.tmp")
+            with open(tmp, "wb") as fh:
+                np.save(fh, h)
+            os.replace(tmp, path)
+        except OSError:
+            pass                                   # a read-only cache is not an error
+    return h, TableInfo(key, False, time.perf_counter() - t0, path)

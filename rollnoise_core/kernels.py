@@ -1,0 +1,260 @@
+"""All numba kernels of rollnoise (compiled once, cached on disk).
+
+* :func:`moving_green_table` -- the moving-point Green's function table of the periodic
+  track (greens.py).
+* :func:`run_contact` -- the per-sample coupled wheel/rail/contact loop (timedomain.py).
+
+Kernels take plain arrays and scalars; the physics and the meaning of every argument are
+documented where the arrays are built.
+"""
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+# ----------------------------------------------------------------------------------------
+# Moving-point Green's function table
+
+
+@njit(cache=True)
+def moving_green_table(xi, step, spacing, n_lags, k, amp, c_left, c_right, weights, rot):
+    """h[s, j] = sum_k weights[k] Re(G(xi_s + j step, xi_s, w_k) exp(i w_k j dt)).
+
+    G is the field of the infinite periodic track in the form of track.PeriodicTrack:
+    ``G = sum_i amp_i exp(-i k_i |x - xi|) + sum_i c_left[s, m, i] exp(-i k_i eta)
+    + c_right[s, m, i] exp(-i k_i (d - eta))`` for x in bay m, eta = x - m d.
+    Shapes: k, amp (2, nf); c_left, c_right (S, M, 2, nf); weights, rot (nf,) with
+    rot = exp(i w_k dt). Phasors are advanced by recurrence along the lag and re-set exactly at
+    every bay crossing.
+    """
+    n_src = xi.size
+    nf = weights.size
+    out = np.zeros((n_src, n_lags))
+    d_free = np.exp(-1j * k * step)          # (2, nf) advance of exp(-i k x) per lag
+    d_back = np.exp(1j * k * step)
+    free = np.empty((2, nf), np.complex128)
+    p1 = np.empty((2, nf), np.complex128)
+    q = np.empty((2, nf), np.complex128)
+    e = np.empty(nf, np.complex128)
+    for s in range(n_src):
+        for f in range(nf):
+            free[0, f] = 1.0
+            free[1, f] = 1.0
+            e[f] = 1.0
+        bay = -1
+        for j in range(n_lags):
+            x = xi[s] + j * step
+            m = int(np.floor(x / spacing))
+            if m != bay:
+                bay = m
+                eta = x - m * spacing
+                for i in range(2):
+                    for f in range(nf):
+                        p1[i, f] = np.exp(-1j * k[i, f] * eta)
+                        q[i, f] = np.exp(1j * k[i, f] * (eta - spacing))
+            acc = 0.0
+            for f in range(nf):
+                g = (amp[0, f] * free[0, f] + amp[1, f] * free[1, f]
+                     + c_left[s, m, 0, f] * p1[0, f] + c_left[s, m, 1, f] * p1[1, f]
+                     + c_right[s, m, 0, f] * q[0, f] + c_right[s, m, 1, f] * q[1, f])
+                acc += weights[f] * (g.real * e[f].real - g.imag * e[f].imag)
+                e[f] *= rot[f]
+                free[0, f] *= d_free[0, f]
+                free[1, f] *= d_free[1, f]
+                p1[0, f] *= d_free[0, f]
+                p1[1, f] *= d_free[1, f]
+                q[0, f] *= d_back[0, f]
+                q[1, f] *= d_back[1, f]
+            out[s, j] = acc
+    return out
+
+
+# ----------------------------------------------------------------------------------------
+# Coupled wheel / rail / contact loop
+
+
+GROUP = 4          # samples whose scatter into the rail ring is done in one pass
+
+
+@njit(cache=True, fastmath={"contract"})
+def _axpy3(y, a0, x0, a1, x1, a2, x2):
+    for i in range(y.size):
+        y[i] += a0 * x0[i] + a1 * x1[i] + a2 * x2[i]
+
+
+@njit(cache=True, fastmath={"contract"})
+def _axpy8(y, a0, x0, a1, x1, a2, x2, a3, x3, a4, x4, a5, x5, a6, x6, a7, x7):
+    for i in range(y.size):
+        y[i] += (a0 * x0[i] + a1 * x1[i] + a2 * x2[i] + a3 * x3[i]
+                 + a4 * x4[i] + a5 * x5[i] + a6 * x6[i] + a7 * x7[i])
+
+
+@njit(cache=True, inline="always")
+def _scatter(ring, h, table, rows, ca, cb, lo, hi):
+    """ring[h + p] += sum_k ca_k table[rows_k, G + p - k] + cb_k table[rows_k + 1, G + p - k]
+    for lo <= p < hi (the group's contributions at lags G + p - k)."""
+    g = GROUP
+    _axpy8(ring[h + lo:h + hi],
+           ca[0], table[rows[0], g + lo:g + hi], cb[0], table[rows[0] + 1, g + lo:g + hi],
+           ca[1], table[rows[1], g + lo - 1:g + hi - 1], cb[1], table[rows[1] + 1, g + lo - 1:g + hi - 1],
+           ca[2], table[rows[2], g + lo - 2:g + hi - 2], cb[2], table[rows[2] + 1, g + lo - 2:g + hi - 2],
+           ca[3], table[rows[3], g + lo - 3:g + hi - 3], cb[3], table[rows[3] + 1, g + lo - 3:g + hi - 3])
+
+
+@njit(cache=True, inline="always")
+def _solve(model, d_pred, c0, c_h, k_h, delta0, p0, delta_prev):
+    """Contact force and compression on the current sample (see run_contact)."""
+    if model == 1.0:
+        f = (p0 + k_h * (d_pred - delta0)) / (1.0 + k_h * c0)
+        return f, d_pred - c0 * f
+    if d_pred <= 0.0:
+        return 0.0, d_pred
+    # Newton on u = sqrt(delta): u^2 + c0 C_H u^3 = d_pred (convex in u > 0)
+    a = c0 * c_h
+    u = np.sqrt(delta_prev) if 0.0 < delta_prev < d_pred else np.sqrt(d_pred)
+    for _ in range(60):
+        du = (u * u * (1.0 + a * u) - d_pred) / (u * (2.0 + 3.0 * a * u))
+        if du >= u:
+            u = 0.5 * u
+            continue
+        u -= du
+        if abs(du) <= 1e-8 * u:        # quadratic convergence: the error left is ~1e-16 u
+            break
+    return c_h * u * u * u, u * u
+
+
+@njit(cache=True)
+def run_contact(phase_bin, rough, blend, table, hbar, ring, head_arr, z_re, z_im, m_re, m_im,
+                z_coef, rigid, rigid_scale, contact, out_force, out_rail, out_wheel, out_delta):
+    """Advance the coupled model by ``phase_bin.size`` samples (a multiple of GROUP; the
+    first sample's absolute index must be a multiple of GROUP too, so that the grouping, and
+    with it every rounding, is independent of how the run is chunked).
+
+    Rail: ``y_r[n] = ring[head] + carry + (terms of the current group) + c0 F[n]`` with
+    ``c_l`` the table row at the source phase of sample n at lag l (rows ``b``, ``b+1``
+    blended linearly; during the start-up ramp also blended with the bay-average row
+    ``hbar`` by ``blend``). ``table`` has an extra last row equal to the first (periodic
+    wrap) and GROUP zero columns after the last lag. Lag 1 of each sample is kept in
+    ``carry``; the lags that fall inside the current group are added directly; after each
+    group of GROUP samples all their remaining lags are added into the ring of future
+    displacements in one pass (during the ramp: one pass per sample). The ring (length
+    B + L + GROUP) is shifted back every B samples.
+
+    Wheel: modal states ``z_l = sum_{m>=1} exp(p_l m dt) F[n-m]`` (impulse invariance; real
+    and imaginary parts in ``z_re``, ``z_im``, ``exp(p_l dt)`` in ``m_re``, ``m_im``),
+    ``y_modes = sum_l z_coef_l Im z_l`` (upward); rigid body ``rigid = (a, b)`` with
+    ``a = sum (P0 - F)``, ``b = sum m (P0 - F)``, ``y_rigid = rigid_scale * b`` (downward).
+    Predictions of sample n+1 are formed as (part known before F[n]) + (coefficient) F[n], so
+    the sample-to-sample dependency is a few multiply-adds plus the contact solve.
+
+    Contact: ``contact = [model, C_H, k_H, delta0, delta_ref, P0, delta_prev, carry]`` with
+    model 0 = Hertz with loss of contact (``delta + c0 C_H delta^1.5 = delta_pred`` solved by
+    Newton in ``u = sqrt(delta)`` on the current sample), 1 = linearised about the preload.
+    Returns the number of samples without contact.
+    """
+    n_lags = table.shape[1] - GROUP
+    block = ring.size - n_lags - GROUP
+    head = head_arr[0]
+    model, c_h, k_h, delta0, delta_ref, p0 = contact[0], contact[1], contact[2], contact[3], contact[4], contact[5]
+    delta_prev, carry = contact[6], contact[7]
+    n_modes = z_re.size
+    b_wheel = 0.0                                   # d y_modes(n+1) / d F[n]
+    a_modes = 0.0                                   # y_modes(n+1) - b_wheel F[n]
+    y_modes = 0.0
+    for l in range(n_modes):
+        b_wheel += z_coef[l] * m_im[l]
+        a_modes += z_coef[l] * (m_re[l] * z_im[l] + m_im[l] * z_re[l])
+        y_modes += z_coef[l] * z_im[l]
+    rig_a, rig_b = rigid[0], rigid[1]
+    rows = np.empty(GROUP, np.int64)
+    wa = np.empty(GROUP)                            # weight of row b
+    wb = np.empty(GROUP)                            # weight of row b + 1
+    fs = np.empty(GROUP)
+    ca = np.empty(GROUP)
+    cb = np.empty(GROUP)
+    lost = 0
+    for g0 in range(0, phase_bin.size, GROUP):
+        ramp = blend[g0] < 1.0
+        for k in range(GROUP):
+            i = g0 + k
+            pos = phase_bin[i]
+            b = int(pos)
+            w = pos - b
+            rows[k] = b
+            wa[k] = 1.0 - w
+            wb[k] = w
+            c0 = wa[k] * table[b, 0] + wb[k] * table[b + 1, 0]
+            s = blend[i]
+            if ramp:
+                c0 = s * c0 + (1.0 - s) * hbar[0]
+            y_pred = ring[head + k] + carry
+            if not ramp:
+                for j in range(k - 1):              # lags >= 2 that fall inside the group
+                    lag = k - j
+                    y_pred += fs[j] * (wa[j] * table[rows[j], lag] + wb[j] * table[rows[j] + 1, lag])
+            y_w = rigid_scale * rig_b - y_modes
+            d_pred = delta_ref + y_w - y_pred + rough[i]
+            f, delta = _solve(model, d_pred, c0, c_h, k_h, delta0, p0, delta_prev)
+            if f == 0.0 and model == 0.0:
+                lost += 1
+            delta_prev = delta
+            fs[k] = f
+            out_force[i] = f
+            out_rail[i] = y_pred + c0 * f
+            out_wheel[i] = y_w
+            out_delta[i] = delta
+            c1 = wa[k] * table[b, 1] + wb[k] * table[b + 1, 1]
+            if ramp:
+                c1 = s * c1 + (1.0 - s) * hbar[1]
+                _axpy3(ring[head + k + 2:head + k + n_lags], f * s * wa[k], table[b, 2:n_lags],
+                       f * s * wb[k], table[b + 1, 2:n_lags], f * (1.0 - s), hbar[2:n_lags])
+            carry = c1 * f
+            y_modes = a_modes + b_wheel * f
+            rig_a += p0 - f
+            rig_b += rig_a
+            a_modes = 0.0                           # advance the modes; A for the next sample
+            for l in range(n_modes):
+                zr = z_re[l] + f
+                zi = z_im[l]
+                nr = m_re[l] * zr - m_im[l] * zi
+                ni = m_re[l] * zi + m_im[l] * zr
+                z_re[l] = nr
+                z_im[l] = ni
+                a_modes += z_coef[l] * (m_re[l] * ni + m_im[l] * nr)
+        if not ramp:
+            # ring[head + G + p] += sum_k F_k row_k[G + p - k] for p >= 0; lags already used
+            # are skipped (p = 0 lacks the last sample: its lag 1 is the carry); the zero
+            # columns pad the end
+            h = head + GROUP
+            for k in range(GROUP - 1):
+                lag = GROUP - k
+                ring[h] += fs[k] * (wa[k] * table[rows[k], lag] + wb[k] * table[rows[k] + 1, lag])
+            for k in range(GROUP):
+                ca[k] = fs[k] * wa[k]
+                cb[k] = fs[k] * wb[k]
+            _scatter(ring, h, table, rows, ca, cb, 1, n_lags - 1)
+        head += GROUP
+        if head >= block:
+            ring[:n_lags + GROUP] = ring[head:head + n_lags + GROUP]
+            ring[n_lags + GROUP:] = 0.0
+            head = 0
+    head_arr[0] = head
+    rigid[0], rigid[1] = rig_a, rig_b
+    contact[6] = delta_prev
+    contact[7] = carry
+    return lost
+
+
+@njit(cache=True, fastmath={"contract"})
+def derivatives(y, d1, d2, scale1, scale2, out_v, out_a):
+    """Central-difference FIRs: out_v[i] = scale1 sum_k d1[k] y[i + k], likewise out_a with d2
+    (``y`` has len(out) + len(d1) - 1 samples)."""
+    n = out_v.size
+    out_v[:] = 0.0
+    out_a[:] = 0.0
+    for k in range(d1.size):
+        c1 = scale1 * d1[k]
+        c2 = scale2 * d2[k]
+        for i in range(n):
+            out_v[i] += c1 * y[i + k]
+            out_a[i] += c2 * y[i + k]
