@@ -147,16 +147,20 @@ def run_contact(phase_bin, rough, blend, table, hbar, ring, head_arr, z_re, z_im
     Predictions of sample n+1 are formed as (part known before F[n]) + (coefficient) F[n], so
     the sample-to-sample dependency is a few multiply-adds plus the contact solve.
 
-    Contact: ``contact = [model, C_H, k_H, delta0, delta_ref, P0, delta_prev, carry]`` with
-    model 0 = Hertz with loss of contact (``delta + c0 C_H delta^1.5 = delta_pred`` solved by
-    Newton in ``u = sqrt(delta)`` on the current sample), 1 = linearised about the preload.
+    The wheel's instantaneous compliance ``c_wheel`` restores the static (alias-free) gain
+    that impulse invariance misses; ``y_w_const = c_rigid P0`` is its share from the preload.
+
+    Contact: ``contact = [model, C_H, k_H, delta0, delta_ref, P0, delta_prev, carry, c_wheel,
+    y_w_const]`` with model 0 = Hertz with loss of contact (``delta + c C_H delta^1.5 =
+    delta_pred``, ``c = c0 + c_wheel``, solved by Newton in ``u = sqrt(delta)`` on the current
+    sample), 1 = linearised about the preload.
     Returns the number of samples without contact.
     """
     n_lags = table.shape[1] - GROUP
     block = ring.size - n_lags - GROUP
     head = head_arr[0]
     model, c_h, k_h, delta0, delta_ref, p0 = contact[0], contact[1], contact[2], contact[3], contact[4], contact[5]
-    delta_prev, carry = contact[6], contact[7]
+    delta_prev, carry, c_wheel, y_w_const = contact[6], contact[7], contact[8], contact[9]
     n_modes = z_re.size
     b_wheel = 0.0                                   # d y_modes(n+1) / d F[n]
     a_modes = 0.0                                   # y_modes(n+1) - b_wheel F[n]
@@ -192,16 +196,16 @@ def run_contact(phase_bin, rough, blend, table, hbar, ring, head_arr, z_re, z_im
                 for j in range(k - 1):              # lags >= 2 that fall inside the group
                     lag = k - j
                     y_pred += fs[j] * (wa[j] * table[rows[j], lag] + wb[j] * table[rows[j] + 1, lag])
-            y_w = rigid_scale * rig_b - y_modes
+            y_w = rigid_scale * rig_b - y_modes + y_w_const
             d_pred = delta_ref + y_w - y_pred + rough[i]
-            f, delta = _solve(model, d_pred, c0, c_h, k_h, delta0, p0, delta_prev)
+            f, delta = _solve(model, d_pred, c0 + c_wheel, c_h, k_h, delta0, p0, delta_prev)
             if f == 0.0 and model == 0.0:
                 lost += 1
             delta_prev = delta
             fs[k] = f
             out_force[i] = f
             out_rail[i] = y_pred + c0 * f
-            out_wheel[i] = y_w
+            out_wheel[i] = y_w - c_wheel * f
             out_delta[i] = delta
             c1 = wa[k] * table[b, 1] + wb[k] * table[b + 1, 1]
             if ramp:

@@ -46,6 +46,7 @@ from __future__ import annotations
 import numpy as np
 
 from . import greens, kernels, spectra, track, validate
+from . import wheel as wheel_mod
 from .chunk import Chunk
 from .roughness import RoughnessStream
 from .scenario import Scenario
@@ -108,7 +109,7 @@ class Simulator:
     """
 
     def __init__(self, scenario: Scenario, fs_hz: float = 25600.0, seed: int = 0,
-                 ir_length_s: float = 0.04, n_bins: int = 32, ramp_s: float = 0.25,
+                 ir_length_s: float = 0.04, n_bins: int = 32, ramp_s: float = 0.5,
                  contact_model: str = "hertz", support: str = "discrete", f_max_hz: float = 5000.0,
                  x_contact_m: float | None = None, progress=None, use_cache: bool = True):
         if not isinstance(scenario, Scenario):
@@ -184,6 +185,15 @@ class Simulator:
         self._m_re, self._m_im = mult.real.copy(), mult.imag.copy()
         self._z_coef = np.array(coefs, float)
         self._rigid_scale = dt * dt / s.wheel.mass_kg
+        # Impulse invariance aliases the mass-like tails of every pole into the band, which
+        # shifts the static gain; an instantaneous compliance restores it exactly at DC:
+        # modes: alpha_modes(0) - H_discrete(z=1); rigid mass: +dt^2/(12 M) (the constant term
+        # of -dt^2 / (4 M sin^2(w dt/2)) = -1/(M w^2) - dt^2/(12 M) + ...).
+        static = np.sum([wheel_mod.receptance(s.wheel, [1e-6], rigid_mass=False,
+                                              speed_mps=s.speed_mps if s.rotation else 0.0)[0].real])
+        discrete = np.sum(self._z_coef * (mult / (1.0 - mult)).imag)
+        self._c_rigid = dt * dt / (12.0 * s.wheel.mass_kg)
+        self._c_wheel = (static - discrete) + self._c_rigid
 
     def _roughness_stream(self, s: Scenario) -> RoughnessStream:
         v = s.speed_mps
@@ -202,12 +212,13 @@ class Simulator:
         c_h = s.hertz_constant
         self._contact_arr[:6] = [0.0 if self.contact_model == "hertz" else 1.0, c_h,
                                  s.contact_stiffness, s.static_compression, self._contact_arr[4], s.preload_n]
+        self._contact_arr[8:10] = [self._c_wheel, self._c_rigid * s.preload_n]
 
     def _init_state(self, s: Scenario):
         self.scenario = s
         self._table(s)
         self._wheel(s)
-        self._contact_arr = np.zeros(8)
+        self._contact_arr = np.zeros(10)
         self._contact(s)
         p0 = s.preload_n
         # static equilibrium on the bay-averaged track: ring = contributions of an infinite
@@ -223,7 +234,7 @@ class Simulator:
         self._z_re, self._z_im = z.real.copy(), z.imag.copy()
         self._rigid = np.zeros(2)
         y_r0 = self._ring[0] + self._contact_arr[7] + self._hbar[0] * p0
-        y_w0 = -np.sum(self._z_coef * self._z_im)
+        y_w0 = -np.sum(self._z_coef * self._z_im) + self._c_rigid * p0 - self._c_wheel * p0
         self._contact_arr[4] = s.static_compression - (y_w0 - y_r0)      # delta_ref
         self._contact_arr[6] = s.static_compression
         self._stream = self._roughness_stream(s)
