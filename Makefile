@@ -2,11 +2,22 @@
 PYTHON ?= python3
 VENV   ?= .venv
 PY     := $(VENV)/bin/python
+VENV_ABS = $(abspath $(VENV))
 STAMP  := $(VENV)/.rollnoise-installed
-SOURCES := pyproject.toml $(shell find rollnoise_core rollnoise_ros -name '*.py' -o -name '*.csv' 2>/dev/null)
+SOURCES := pyproject.toml setup.py setup.cfg package.xml resource/rollnoise_ros \
+           $(wildcard ros_exec/*) \
+           $(shell find rollnoise_core rollnoise_ros -name '*.py' -o -name '*.csv' 2>/dev/null)
 OUT    ?= results
 
-.PHONY: run test bench setup clean
+# ROS 2 part (docs/ROS.md): Python deps from the ros-jazzy-* wheels, then the
+# rosidl build of rollnoise_interfaces into the venv prefix.
+DEPS_STAMP  := $(VENV)/.rollnoise-deps
+IFACE_DIR   := rollnoise_interfaces
+IFACE_BUILD := build/cmake-$(IFACE_DIR)
+IFACE_STAMP := $(VENV)/.rollnoise-interfaces
+IFACE_SRC   := $(IFACE_DIR)/CMakeLists.txt $(IFACE_DIR)/package.xml $(wildcard $(IFACE_DIR)/msg/*.msg)
+
+.PHONY: run test bench setup clean interfaces
 
 run: $(STAMP)
 	$(VENV)/bin/rollnoise predict --case all --out $(OUT)/fd
@@ -19,12 +30,38 @@ bench: $(STAMP)
 
 setup: $(STAMP)
 
+interfaces: $(IFACE_STAMP)
+
 $(PY):
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
 
-$(STAMP): $(SOURCES) | $(PY)
-	$(PY) -m pip install -q '.[test]'
+# Third-party dependencies (incl. the ROS wheels and the interface build set).
+# Installing `.` here also pulls the project's own dependencies; the project
+# itself is (re)installed by $(STAMP) below.
+$(DEPS_STAMP): pyproject.toml | $(PY)
+	$(PY) -m pip install -q '.[test,ros,ros-build]'
+	touch $@
+
+# rosidl build of the message package into the venv prefix (ROS-NOTES §3.2).
+# AMENT_PREFIX_PATH is needed at build time (rosidl finds its typesupports in
+# the ament index). Incremental: only reruns when a .msg/CMake/package file changes.
+$(IFACE_STAMP): $(IFACE_SRC) | $(DEPS_STAMP)
+	AMENT_PREFIX_PATH=$(VENV_ABS) cmake -S $(IFACE_DIR) -B $(IFACE_BUILD) \
+	  -DCMAKE_INSTALL_PREFIX=$(VENV_ABS) -DCMAKE_PREFIX_PATH=$(VENV_ABS) \
+	  -DPython3_EXECUTABLE=$(VENV_ABS)/bin/python -DBUILD_TESTING=OFF \
+	  -DCMAKE_BUILD_TYPE=Release --log-level=WARNING > $(IFACE_BUILD).log 2>&1 \
+	  || { cat $(IFACE_BUILD).log; exit 1; }
+	AMENT_PREFIX_PATH=$(VENV_ABS) cmake --build $(IFACE_BUILD) -j2 >> $(IFACE_BUILD).log 2>&1 \
+	  || { tail -50 $(IFACE_BUILD).log; exit 1; }
+	cmake --install $(IFACE_BUILD) >> $(IFACE_BUILD).log 2>&1 || { tail -20 $(IFACE_BUILD).log; exit 1; }
+	$(PY) -c "from rollnoise_interfaces.msg import VibrationChunk, Spectrum, Scenario"
+	touch $@
+
+# The project itself, non-editable (an editable install skips the data files
+# that `ros2 run` needs: ament index marker, package.xml, lib/rollnoise_ros/*).
+$(STAMP): $(SOURCES) $(DEPS_STAMP) $(IFACE_STAMP) | $(PY)
+	$(PY) -m pip install -q --no-deps --force-reinstall .
 	touch $@
 
 clean:
