@@ -1,0 +1,144 @@
+"""Chunk <-> VibrationChunk conversion (no physics, no rclpy import at module level).
+
+A *chunk-like* object has ``first_sample_index`` (int), ``fs_hz`` (float),
+``names`` and ``units`` (sequences of str) and ``data`` (array of shape
+(n_channels, n_samples), channel-major), like ``rollnoise_core.chunk.Chunk``.
+
+``data`` is filled from the numpy bytes with ``array.array('d', ...)`` (fast,
+ROS-NOTES §2.1) and read back with ``np.frombuffer`` (zero-copy view).
+"""
+
+from __future__ import annotations
+
+import array
+from fractions import Fraction
+from typing import NamedTuple, Sequence
+
+import numpy as np
+
+__all__ = [
+    "chunk_to_msg",
+    "msg_to_arrays",
+    "ChunkArrays",
+    "sample_time_ns",
+    "ns_to_stamp",
+    "stamp_to_ns",
+    "fill_float64",
+]
+
+
+class ChunkArrays(NamedTuple):
+    first_sample_index: int
+    fs_hz: float
+    names: tuple[str, ...]
+    units: tuple[str, ...]
+    data: np.ndarray  # (n_channels, n_samples) float64, read-only view of the message
+    stamp_ns: int
+
+
+def fill_float64(x) -> array.array:
+    """array('d') with the bytes of ``x`` (C order float64)."""
+    return array.array("d", np.ascontiguousarray(x, np.float64).tobytes())
+
+
+def sample_time_ns(t0_ns: int, sample_index: int, fs_hz: float) -> int:
+    """Time of sample ``sample_index`` for a stream whose sample 0 is at ``t0_ns``.
+
+    Exact integer arithmetic (floor), so stamps of consecutive chunks are
+    reproducible and never drift, even after days at 25.6 kHz.
+    """
+    if fs_hz <= 0:
+        raise ValueError(f"fs_hz = {fs_hz} must be > 0")
+    return int(t0_ns) + (int(sample_index) * 10**9 * Fraction(fs_hz).denominator) // Fraction(
+        fs_hz
+    ).numerator
+
+
+def ns_to_stamp(t_ns: int, stamp=None):
+    """builtin_interfaces/Time from integer nanoseconds (since the epoch)."""
+    if stamp is None:
+        from builtin_interfaces.msg import Time
+
+        stamp = Time()
+    sec, nsec = divmod(int(t_ns), 10**9)
+    stamp.sec = sec
+    stamp.nanosec = nsec
+    return stamp
+
+
+def stamp_to_ns(stamp) -> int:
+    return int(stamp.sec) * 10**9 + int(stamp.nanosec)
+
+
+def chunk_to_msg(chunk, stamp, channels: Sequence[str] | None = None, frame_id: str = "", msg=None):
+    """Build a ``rollnoise_interfaces/msg/VibrationChunk`` from a chunk-like object.
+
+    ``stamp``: time of the first sample, as integer nanoseconds or a
+    builtin_interfaces/Time. ``channels``: names to include (in that order);
+    default all. Raises ValueError on inconsistent input.
+    """
+    data = np.asarray(chunk.data)
+    if data.ndim == 1:
+        data = data[np.newaxis, :]
+    if data.ndim != 2:
+        raise ValueError(f"chunk.data must have shape (n_channels, n_samples), got {data.shape}")
+    names = tuple(chunk.names)
+    units = tuple(chunk.units)
+    if len(names) != data.shape[0] or len(units) != data.shape[0]:
+        raise ValueError(
+            f"chunk has {data.shape[0]} channels but {len(names)} names and {len(units)} units"
+        )
+    if channels is not None:
+        idx = []
+        for c in channels:
+            if c not in names:
+                raise ValueError(f"channel {c!r} not in chunk channels {names}")
+            idx.append(names.index(c))
+        data = data[idx]
+        names = tuple(names[i] for i in idx)
+        units = tuple(units[i] for i in idx)
+    fs = float(chunk.fs_hz)
+    if not fs > 0:
+        raise ValueError(f"chunk.fs_hz = {fs} must be > 0")
+    first = int(chunk.first_sample_index)
+    if first < 0:
+        raise ValueError(f"chunk.first_sample_index = {first} must be >= 0")
+
+    if msg is None:
+        from rollnoise_interfaces.msg import VibrationChunk
+
+        msg = VibrationChunk()
+    if isinstance(stamp, int):
+        ns_to_stamp(stamp, msg.header.stamp)
+    else:
+        msg.header.stamp = stamp
+    msg.header.frame_id = frame_id
+    msg.sample_rate = fs
+    msg.first_sample_index = first
+    msg.channel_names = list(names)
+    msg.units = list(units)
+    msg.samples_per_channel = int(data.shape[1])
+    msg.data = fill_float64(data)
+    return msg
+
+
+def msg_to_arrays(msg) -> ChunkArrays:
+    """Decode a VibrationChunk into numpy (zero-copy view) plus its metadata.
+
+    Raises ValueError if ``len(data)`` does not match channels x samples.
+    """
+    n_ch = len(msg.channel_names)
+    n = int(msg.samples_per_channel)
+    flat = np.frombuffer(msg.data, dtype=np.float64)
+    if flat.size != n_ch * n:
+        raise ValueError(
+            f"VibrationChunk has {flat.size} values, expected {n_ch} channels x {n} samples"
+        )
+    return ChunkArrays(
+        first_sample_index=int(msg.first_sample_index),
+        fs_hz=float(msg.sample_rate),
+        names=tuple(msg.channel_names),
+        units=tuple(msg.units),
+        data=flat.reshape(n_ch, n),
+        stamp_ns=stamp_to_ns(msg.header.stamp),
+    )

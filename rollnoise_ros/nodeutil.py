@@ -1,0 +1,119 @@
+"""Shared entry-point logic of the rollnoise nodes (record, replay, and later simulator/spectra).
+
+``run(prog, node_class, argv)``:
+
+* runs the environment guard (:mod:`rollnoise_ros.rosenv`) before importing rclpy;
+* ``-h``/``--help`` prints the node's parameters (name, default, range, description);
+* other non-ROS arguments are rejected (nodes take ROS parameters:
+  ``--ros-args -p name:=value``);
+* bad parameters / unusable input (:class:`UsageError`, ParamError, BagError)
+  give one line ``<prog>: error: ...`` on stderr and exit code 2, no traceback;
+* spins until the node reports ``done`` or SIGINT/SIGTERM shuts the context
+  down, then calls ``node.finish()`` (with further SIGINT/SIGTERM ignored, so a
+  second Ctrl-C cannot corrupt the output) and returns ``node.exit_code``.
+
+A node class is an rclpy Node subclass constructed without arguments, with a
+``PARAMS`` list of :class:`rollnoise_ros.params.Param`, a ``done`` flag, an
+``exit_code`` and a ``finish()`` method; optionally ``make_executor()``.
+See record.py for the pattern.
+"""
+
+from __future__ import annotations
+
+import importlib
+import signal
+import sys
+
+from rollnoise_ros import rosenv
+
+
+class UsageError(ValueError):
+    """Bad user input detected by a node (one-line text)."""
+
+
+def import_message_class(type_name: str):
+    """``pkg/msg/Type`` -> the Python message class (raises ImportError/AttributeError)."""
+    parts = type_name.split("/")
+    if len(parts) != 3:
+        raise ImportError(f"not a message type name: {type_name}")
+    pkg, kind, name = parts
+    return getattr(importlib.import_module(f"{pkg}.{kind}"), name)
+
+
+def format_params(prog: str, params) -> str:
+    from rollnoise_ros.params import describe_range
+
+    lines = [
+        f"usage: {prog} [--ros-args -p NAME:=VALUE ...]",
+        "",
+        "ROS parameters:",
+    ]
+    for p in params:
+        rng = describe_range(p)
+        unit = f" [{p.unit}]" if p.unit else ""
+        default = repr(p.default) if isinstance(p.default, str) else p.default
+        lines.append(f"  {p.name} (default {default}{', ' + rng if rng else ''}){unit}")
+        lines.append(f"      {p.description}")
+    return "\n".join(lines)
+
+
+def run(prog: str, node_class, argv=None) -> int:
+    rosenv.prepare(prog)
+    args = list(sys.argv if argv is None else argv)
+
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+    from rclpy.utilities import remove_ros_args
+
+    from rollnoise_ros.bag import BagError
+    from rollnoise_ros.params import ParamError
+
+    user_args = remove_ros_args(args=args)[1:]
+    if any(a in ("-h", "--help") for a in user_args):
+        print(format_params(prog, node_class.PARAMS))
+        return 0
+    if user_args:
+        print(
+            f"{prog}: error: unexpected argument {user_args[0]!r}; "
+            f"nodes take ROS parameters: {prog} --ros-args -p NAME:=VALUE (see --help)",
+            file=sys.stderr,
+        )
+        return 2
+
+    try:
+        rclpy.init(args=args)
+    except Exception as exc:  # malformed --ros-args
+        print(f"{prog}: error: invalid ROS arguments: {exc}", file=sys.stderr)
+        return 2
+    node = None
+    try:
+        try:
+            node = node_class()
+        except (ParamError, BagError, UsageError) as exc:
+            print(f"{prog}: error: {exc}", file=sys.stderr)
+            return 2
+        executor = node.make_executor() if hasattr(node, "make_executor") else None
+        if executor is None:
+            from rclpy.executors import SingleThreadedExecutor
+
+            executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        try:
+            while rclpy.ok() and not node.done:
+                executor.spin_once(timeout_sec=0.1)
+        except (KeyboardInterrupt, ExternalShutdownException):
+            pass
+        except (BagError, UsageError) as exc:
+            print(f"{prog}: error: {exc}", file=sys.stderr)
+            node.exit_code = 2
+        old = {s: signal.signal(s, signal.SIG_IGN) for s in (signal.SIGINT, signal.SIGTERM)}
+        try:
+            node.finish()
+        finally:
+            for s, h in old.items():
+                signal.signal(s, h)
+        return int(node.exit_code)
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()

@@ -1,0 +1,216 @@
+"""Recorder node: raw serialized messages -> rosbag2-compatible MCAP bag.
+
+    ros2 run rollnoise_ros record --ros-args -p output:=bags/run1
+    rollnoise-record --ros-args -p output:=bags/run1 -p duration:=10.0
+
+Subscribes with ``raw=True`` (no decoding) to the topics in ``topics``, or,
+if that is empty, to every advertised topic under ``discover_prefix``
+(default ``/rollnoise``), found at start and re-checked every
+``discover_period`` seconds. Message types and the publishers' QoS come from
+the ROS graph; the QoS is stored in ``offered_qos_profiles`` (MCAP channel
+metadata and metadata.yaml) so replay can offer the same.
+
+The subscription QoS adapts to the publishers like rosbag2: RELIABLE if all
+publishers are reliable, TRANSIENT_LOCAL if all are transient-local (so the
+latched scenario is recorded even if it was published before the recorder
+started); KEEP_LAST(``queue_depth``).
+
+Log time of a message = its receive time (system clock); publish time = its
+source timestamp. See :mod:`rollnoise_ros.bag` for the file format and the
+crash-safety bound; ``rollnoise-bag recover DIR`` repairs a bag whose recorder
+was killed.
+
+Stops on SIGINT/SIGTERM (bag complete and indexed), after ``duration``
+seconds or ``max_messages`` messages.
+"""
+
+from rollnoise_ros import rosenv
+
+rosenv.prepare("record")  # before rclpy is imported
+
+import time  # noqa: E402
+from datetime import datetime, timezone  # noqa: E402
+
+from rclpy.node import Node  # noqa: E402
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
+
+from rollnoise_ros import nodeutil  # noqa: E402
+from rollnoise_ros.nodeutil import import_message_class  # noqa: E402
+from rollnoise_ros.bag import DEFAULT_CHUNK_SIZE, BagWriter, message_definition, qos_to_dict  # noqa: E402
+from rollnoise_ros.params import Param, declare  # noqa: E402
+from rollnoise_ros.topics import NAMESPACE  # noqa: E402
+
+PROG = "record"
+
+
+def subscription_qos(endpoints, depth: int) -> QoSProfile:
+    """Request QoS compatible with all offering publishers (rosbag2's rule)."""
+    reliable = bool(endpoints) and all(
+        e.qos_profile.reliability == ReliabilityPolicy.RELIABLE for e in endpoints
+    )
+    transient = bool(endpoints) and all(
+        e.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for e in endpoints
+    )
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST,
+        depth=depth,
+        reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if transient else DurabilityPolicy.VOLATILE,
+    )
+
+
+def default_output() -> str:
+    return "bags/rollnoise_" + datetime.now(timezone.utc).strftime("%Y%m%d_%H%M%S")
+
+
+class Recorder(Node):
+    PARAMS = [
+        Param("output", "", "Bag directory to create (must not exist, or be empty); "
+              "empty = bags/rollnoise_<UTC date_time>"),
+        Param("topics", [], "Topics to record; empty = every advertised topic under discover_prefix",
+              type=list),
+        Param("discover_prefix", NAMESPACE, "Namespace whose topics are recorded when topics is empty"),
+        Param("discover_period", 1.0, "Period of the check for new topics", lo=0.05, hi=60.0, unit="s"),
+        Param("chunk_size", DEFAULT_CHUNK_SIZE, "MCAP chunk size: a chunk is written when it "
+              "reaches this size", lo=4096, hi=64 * 1024 * 1024, unit="bytes"),
+        Param("flush_period", 0.5, "A partly filled chunk is written after this time, which bounds "
+              "the data lost by a SIGKILL", lo=0.05, hi=60.0, unit="s"),
+        Param("queue_depth", 500, "KEEP_LAST depth of each subscription", lo=1, hi=100000,
+              unit="messages"),
+        Param("duration", 0.0, "Stop after this time; 0 = until SIGINT/SIGTERM", lo=0.0, hi=1e7,
+              unit="s"),
+        Param("max_messages", 0, "Stop after this many messages; 0 = unlimited", lo=0, hi=2**62),
+        Param("executor", "single", "rclpy executor", choices=("single", "events")),
+    ]
+
+    def __init__(self):
+        super().__init__("rollnoise_record")
+        self.done = False
+        self.exit_code = 0
+        self.p = declare(self, self.PARAMS)
+        out = self.p["output"] or default_output()
+        self.writer = BagWriter(
+            out,
+            chunk_size=self.p["chunk_size"],
+            custom_data={
+                "recorder": "rollnoise_ros.record",
+                "log_time": "receive time (system clock, ns); publish_time = source timestamp",
+            },
+        )
+        self.output = str(self.writer.path)
+        prefix = self.p["discover_prefix"].rstrip("/")
+        self._prefix = prefix
+        self._explicit = [self._resolve(t) for t in self.p["topics"]]
+        self._subs = {}
+        self._skipped: set[str] = set()
+        self._t0 = time.monotonic()
+        self._last_flush_count = 0
+        self.get_logger().info(
+            f"recording to {self.output} "
+            + (f"topics {self._explicit}" if self._explicit else f"all topics under {prefix}/")
+        )
+        self.create_timer(self.p["discover_period"], self._discover)
+        self.create_timer(self.p["flush_period"], self._flush)
+        if self.p["duration"] > 0:
+            self.create_timer(min(0.1, self.p["duration"]), self._check_duration)
+        self._discover()
+
+    def make_executor(self):
+        if self.p["executor"] == "events":
+            from rclpy.experimental import EventsExecutor
+
+            return EventsExecutor()
+        return None
+
+    def _resolve(self, topic: str) -> str:
+        if topic.startswith("/"):
+            return topic
+        return self.resolve_topic_name(topic)
+
+    def _wanted(self, name: str) -> bool:
+        if self._explicit:
+            return name in self._explicit
+        return name.startswith(self._prefix + "/") or name == self._prefix
+
+    def _discover(self):
+        if self.done:
+            return
+        for name, types in self.get_topic_names_and_types():
+            if name in self._subs or not self._wanted(name):
+                continue
+            if len(types) != 1:
+                self._skip_once(name, f"it has {len(types)} types {types}")
+                continue
+            pubs = self.get_publishers_info_by_topic(name)
+            if not pubs:
+                continue  # only subscribers so far; re-check later
+            msg_type = types[0]
+            try:
+                cls = import_message_class(msg_type)
+            except (ImportError, AttributeError):
+                self._skip_once(name, f"its type {msg_type} cannot be imported (package not installed?)")
+                continue
+            qos_list = [qos_to_dict(e.qos_profile) for e in pubs]
+            type_hash = str(pubs[0].topic_type_hash)
+            if type_hash == "INVALID":
+                type_hash = ""
+            self.writer.add_topic(name, msg_type, qos_list, type_hash, message_definition(msg_type))
+            self._subs[name] = self.create_subscription(
+                cls, name, self._callback_for(name), subscription_qos(pubs, self.p["queue_depth"]),
+                raw=True,
+            )
+            self.get_logger().info(f"recording {name} [{msg_type}] from {len(pubs)} publisher(s)")
+
+    def _skip_once(self, name, why):
+        if name not in self._skipped:
+            self._skipped.add(name)
+            self.get_logger().warning(f"not recording {name}: {why}")
+
+    def _callback_for(self, topic: str):
+        writer = self.writer
+        limit = self.p["max_messages"]
+
+        def cb(raw: bytes, info) -> None:
+            if self.done:
+                return
+            recv = info.get("received_timestamp") or time.time_ns()
+            writer.write(topic, raw, recv, info.get("source_timestamp") or recv,
+                         info.get("publication_sequence_number") or 0)
+            if limit and writer.message_count >= limit:
+                self.done = True
+
+        return cb
+
+    def _flush(self):
+        n = self.writer.message_count
+        if n != self._last_flush_count and not self.writer.closed:
+            self.writer.flush()
+            self._last_flush_count = n
+
+    def _check_duration(self):
+        if time.monotonic() - self._t0 >= self.p["duration"]:
+            self.done = True
+
+    def finish(self):
+        for sub in self._subs.values():
+            self.destroy_subscription(sub)
+        self._subs.clear()
+        info = self.writer.close()
+        counts = ", ".join(
+            f"{t['topic_metadata']['name']}: {t['message_count']}"
+            for t in info["topics_with_message_count"]
+        )
+        print(
+            f"{PROG}: wrote {info['message_count']} messages "
+            f"({info['duration']['nanoseconds'] / 1e9:.3f} s) to {self.output}"
+            + (f" [{counts}]" if counts else ""),
+            flush=True,
+        )
+
+
+def main(argv=None) -> int:
+    return nodeutil.run(PROG, Recorder, argv)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

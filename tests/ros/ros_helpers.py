@@ -1,0 +1,188 @@
+"""Shared helpers of the ROS tests: network-safe environment, processes, synthetic data.
+
+``setup_env()`` (called by conftest.py when pytest starts, before rclpy is
+imported) sets, for the pytest process and so for every child process:
+
+* ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST (no discovery traffic off this machine),
+* a private ROS_DOMAIN_ID for this test run (derived from the pid, 1..101
+  without commonly used ids; override with ROLLNOISE_TEST_DOMAIN_ID),
+* ROS_LOG_DIR in a temporary directory (removed at exit),
+* no RMW_IMPLEMENTATION / ROS_LOCALHOST_ONLY / ROS_STATIC_PEERS,
+* this venv's bin/ first on PATH (the `ros2 run` wrappers use `/usr/bin/env python3`)
+  and AMENT_PREFIX_PATH with this venv.
+"""
+
+from __future__ import annotations
+
+import atexit
+import os
+import queue
+import re
+import shutil
+import signal
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+_COMMON_DOMAIN_IDS = {0, 1, 2, 7, 10, 42, 51, 69, 77, 88, 99, 100, 101}
+DOMAIN_IDS = [d for d in range(1, 102) if d not in _COMMON_DOMAIN_IDS]
+
+
+def _domain_id() -> int:
+    forced = os.environ.get("ROLLNOISE_TEST_DOMAIN_ID")
+    if forced:
+        return int(forced)
+    return DOMAIN_IDS[os.getpid() % len(DOMAIN_IDS)]
+
+
+def setup_env() -> dict:
+    if os.environ.get("_ROLLNOISE_TEST_ENV"):
+        return dict(os.environ)  # already done (by this process or a parent)
+    env = os.environ
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    env["ROS_DOMAIN_ID"] = str(_domain_id())
+    log_dir = tempfile.mkdtemp(prefix="rollnoise-roslog-")
+    atexit.register(shutil.rmtree, log_dir, True)
+    env["ROS_LOG_DIR"] = log_dir
+    for var in ("RMW_IMPLEMENTATION", "ROS_LOCALHOST_ONLY", "ROS_STATIC_PEERS"):
+        env.pop(var, None)
+    bindir = str(Path(sys.executable).parent)
+    env["PATH"] = bindir + os.pathsep + env.get("PATH", "")
+    prefix = sys.prefix
+    ament = [p for p in env.get("AMENT_PREFIX_PATH", "").split(os.pathsep) if p]
+    if prefix not in ament:
+        env["AMENT_PREFIX_PATH"] = os.pathsep.join([prefix] + ament)
+    env["PYTHONUNBUFFERED"] = "1"
+    env["_ROLLNOISE_TEST_ENV"] = str(os.getpid())
+    return dict(env)
+
+
+# ----------------------------------------------------------------- synthetic data
+FS = 25600.0
+T0_NS = 1_700_000_000_000_000_000  # stamp of sample 0
+
+
+def chunk_values(seed: int, stream: int, chunk_idx: int, n_channels: int, n: int) -> np.ndarray:
+    """Deterministic test signal of one chunk, shape (n_channels, n), float64."""
+    rng = np.random.default_rng([seed, stream, chunk_idx])
+    k = chunk_idx * n + np.arange(n)
+    t = k / FS
+    out = np.empty((n_channels, n))
+    for c in range(n_channels):
+        out[c] = np.sin(2 * np.pi * (50.3 + 17 * c) * t + stream) + 0.1 * rng.standard_normal(n)
+    return out
+
+
+def expected_signal(seed, stream, n_chunks, n_channels, n, first_chunk=0) -> np.ndarray:
+    return np.concatenate(
+        [chunk_values(seed, stream, i, n_channels, n) for i in range(first_chunk, first_chunk + n_chunks)],
+        axis=1,
+    )
+
+
+def same_bits(a: np.ndarray, b: np.ndarray) -> bool:
+    a = np.ascontiguousarray(a, np.float64)
+    b = np.ascontiguousarray(b, np.float64)
+    return a.shape == b.shape and np.array_equal(a.view(np.uint64), b.view(np.uint64))
+
+
+# ----------------------------------------------------------------- processes
+class Proc:
+    """A child process with its merged stdout/stderr collected line by line."""
+
+    def __init__(self, args, name="proc", cwd=None, env=None):
+        self.name = name
+        self.args = [str(a) for a in args]
+        self.lines: list[str] = []
+        self._q: queue.Queue[str] = queue.Queue()
+        self.p = subprocess.Popen(
+            self.args,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            stdin=subprocess.DEVNULL,
+            text=True,
+            cwd=cwd,
+            env=env or dict(os.environ),
+            start_new_session=True,
+        )
+        self._t = threading.Thread(target=self._pump, daemon=True)
+        self._t.start()
+
+    def _pump(self):
+        for line in self.p.stdout:
+            self.lines.append(line.rstrip("\n"))
+            self._q.put(line)
+
+    def wait_for(self, pattern: str, timeout: float = 30.0) -> re.Match:
+        """Wait until a line matches ``pattern`` (regex); returns the match."""
+        rx = re.compile(pattern)
+        for line in list(self.lines):
+            m = rx.search(line)
+            if m:
+                return m
+        deadline = time.monotonic() + timeout
+        while True:
+            remaining = deadline - time.monotonic()
+            if remaining <= 0:
+                raise TimeoutError(f"{self.name}: no line matching {pattern!r} in {timeout} s:\n" + self.output())
+            try:
+                line = self._q.get(timeout=min(remaining, 0.2))
+            except queue.Empty:
+                if self.p.poll() is not None and self._q.empty():
+                    self._t.join(1)
+                    for line2 in self.lines:
+                        m = rx.search(line2)
+                        if m:
+                            return m
+                    raise AssertionError(
+                        f"{self.name} exited ({self.p.returncode}) before printing {pattern!r}:\n" + self.output()
+                    ) from None
+                continue
+            m = rx.search(line)
+            if m:
+                return m
+
+    def signal(self, sig=signal.SIGINT):
+        if self.p.poll() is None:
+            self.p.send_signal(sig)
+
+    def wait(self, timeout: float = 30.0) -> int:
+        try:
+            rc = self.p.wait(timeout)
+        except subprocess.TimeoutExpired:
+            self.kill()
+            raise AssertionError(f"{self.name} did not exit within {timeout} s:\n" + self.output()) from None
+        self._t.join(2)
+        return rc
+
+    def kill(self):
+        if self.p.poll() is None:
+            try:
+                os.killpg(self.p.pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+            self.p.wait(10)
+
+    def output(self) -> str:
+        return "\n".join(self.lines)
+
+
+def py(*args) -> list[str]:
+    return [sys.executable, *map(str, args)]
+
+
+def publisher_args(topics, n, rate=200.0, seed=1, channels=1, samples=1024, first_chunk=0,
+                   scenario=True, wait_subs=1, linger=0.5, extra=()):
+    return py(
+        HERE / "proc_pub.py",
+        "--topics", ",".join(topics), "--n", n, "--rate", rate, "--seed", seed,
+        "--channels", channels, "--samples", samples, "--first-chunk", first_chunk,
+        "--wait-subs", wait_subs, "--linger", linger,
+        *(["--scenario"] if scenario else []), *extra,
+    )
