@@ -3,8 +3,8 @@
 Publishes --n chunks per topic with contiguous first_sample_index starting at
 --first-chunk * --samples, with RELIABLE KEEP_LAST(50) like the simulator, plus
 (optionally) a latched Scenario. Waits for --wait-subs matched subscriptions
-per topic first. Prints READY, then DONE <count> after the last publish and
-the acknowledgements.
+per topic first. Prints READY, PUBLISHED <count> after the last publish, and
+DONE <count> after --linger s (and the acknowledgements if --ack-timeout).
 """
 
 import argparse
@@ -41,6 +41,7 @@ def main():
     ap.add_argument("--first-chunk", type=int, default=0)
     ap.add_argument("--wait-subs", type=int, default=1)
     ap.add_argument("--linger", type=float, default=0.5)
+    ap.add_argument("--ack-timeout", type=float, default=0.0, help="wait for acknowledgements (s)")
     ap.add_argument("--scenario", action="store_true")
     ap.add_argument("--forever", action="store_true", help="keep publishing after --n (until killed)")
     a = ap.parse_args()
@@ -88,8 +89,11 @@ def main():
             delay = t_start + i / a.rate - time.monotonic()
             if delay > 0:
                 time.sleep(delay)
-    for p in pubs_all:
-        p.wait_for_all_acked(Duration(seconds=10))
+    if a.ack_timeout > 0:
+        # Fast DDS acknowledges at its periodic heartbeat (~3 s), so this is slow;
+        # tests synchronise on what the recorder flushed instead.
+        for p in pubs_all:
+            p.wait_for_all_acked(Duration(seconds=a.ack_timeout))
     time.sleep(a.linger)
     print(f"DONE {count}", flush=True)
     node.destroy_node()

@@ -186,3 +186,104 @@ def publisher_args(topics, n, rate=200.0, seed=1, channels=1, samples=1024, firs
         "--wait-subs", wait_subs, "--linger", linger,
         *(["--scenario"] if scenario else []), *extra,
     )
+
+
+# ----------------------------------------------------------------- executables
+def bindir() -> Path:
+    return Path(sys.executable).parent
+
+
+def ros2run_resolve(package: str, executable: str) -> Path:
+    """Find ``executable`` of ``package`` by the rule ``ros2 run`` uses.
+
+    ament_index_python.get_package_prefix(package) (first AMENT_PREFIX_PATH entry
+    with the package marker), then a recursive walk of <prefix>/lib/<package>/
+    (skipping dot-directories) for executable files whose basename matches.
+    Exactly one match is required.
+    """
+    from ament_index_python.packages import get_package_prefix
+
+    base = Path(get_package_prefix(package)) / "lib" / package
+    found = []
+    for dirpath, dirnames, filenames in os.walk(base):
+        dirnames[:] = [d for d in dirnames if not d.startswith(".")]
+        for f in filenames:
+            full = Path(dirpath) / f
+            if os.access(full, os.X_OK) and f == executable:
+                found.append(full)
+    if len(found) != 1:
+        raise LookupError(f"{len(found)} executables {executable!r} in {base}: {found}")
+    return found[0]
+
+
+# ----------------------------------------------------------------- bag checks
+def read_with_rosbags(bag: Path):
+    """{topic: [(log_time, publish_time?, msg)]} via rosbags AnyReader (types from the bag)."""
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+
+    out = {}
+    with AnyReader([Path(bag)], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as r:
+        conns = {c.topic: c for c in r.connections}
+        for c, t, raw in r.messages():
+            out.setdefault(c.topic, []).append((t, r.deserialize(raw, c.msgtype)))
+        hashes = {c.topic: c.digest for c in r.connections}
+        types = {c.topic: c.msgtype for c in r.connections}
+        counts = {c.topic: c.msgcount for c in r.connections}
+        rihs = {}
+        for topic, c in conns.items():
+            try:
+                rihs[topic] = r.typestore.hash_rihs01(c.msgtype)
+            except Exception:
+                rihs[topic] = None
+    return out, {"hashes": hashes, "types": types, "counts": counts, "rihs01": rihs}
+
+
+def read_with_mcap_ros2(mcap_file: Path):
+    """{topic: [(log_time, publish_time, decoded)]} via mcap + mcap_ros2 (schema from the file)."""
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    out = {}
+    with open(mcap_file, "rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        header = reader.get_header()
+        summary = reader.get_summary()
+        for schema, channel, message, decoded in reader.iter_decoded_messages(log_time_order=True):
+            out.setdefault(channel.topic, []).append((message.log_time, message.publish_time, decoded))
+    return out, header, summary
+
+
+def read_with_rclpy(mcap_file: Path):
+    """{topic: [msg]} via the raw mcap reader + rclpy.serialization.deserialize_message."""
+    from mcap.reader import make_reader
+    from rclpy.serialization import deserialize_message
+
+    from rollnoise_ros.nodeutil import import_message_class
+
+    out = {}
+    with open(mcap_file, "rb") as f:
+        for schema, channel, message in make_reader(f).iter_messages(log_time_order=True):
+            cls = import_message_class(schema.name)
+            out.setdefault(channel.topic, []).append(deserialize_message(message.data, cls))
+    return out
+
+
+def assert_chunks(msgs, seed, stream, n_chunks, channels, samples, get=lambda m: m, first_chunk=0):
+    """Check a list of decoded VibrationChunks: contiguous indices, stamps, bit-exact data."""
+    assert len(msgs) == n_chunks, f"{len(msgs)} chunks, expected {n_chunks}"
+    idx = np.array([int(get(m).first_sample_index) for m in msgs])
+    assert np.array_equal(idx, (first_chunk + np.arange(n_chunks)) * samples), idx[:10]
+    from rollnoise_ros.convert import sample_time_ns
+
+    for k, m in enumerate(msgs):
+        m = get(m)
+        assert int(m.samples_per_channel) == samples
+        assert list(m.channel_names) == [f"ch{c}" for c in range(channels)]
+        assert float(m.sample_rate) == FS
+        stamp = int(m.header.stamp.sec) * 10**9 + int(m.header.stamp.nanosec)
+        assert stamp == sample_time_ns(T0_NS, (first_chunk + k) * samples, FS)
+    data = np.concatenate(
+        [np.asarray(get(m).data, dtype=np.float64).reshape(channels, samples) for m in msgs], axis=1
+    )
+    assert same_bits(data, expected_signal(seed, stream, n_chunks, channels, samples, first_chunk))
