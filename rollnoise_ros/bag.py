@@ -64,6 +64,9 @@ _OP_CHUNK, _OP_MESSAGE_INDEX, _OP_DATA_END, _OP_METADATA = 0x06, 0x07, 0x0F, 0x0
 class BagError(Exception):
     """A bag that cannot be used: missing, foreign, truncated or corrupt. One-line text."""
 
+    def __init__(self, message: str):
+        super().__init__(" ".join(str(message).split()))
+
 
 # ----------------------------------------------------------------------------- QoS
 

@@ -40,6 +40,7 @@ def main():
     ap.add_argument("--samples", type=int, default=1024)
     ap.add_argument("--first-chunk", type=int, default=0)
     ap.add_argument("--wait-subs", type=int, default=1)
+    ap.add_argument("--wait-on", default="", help="topics to wait on (default: all published)")
     ap.add_argument("--linger", type=float, default=0.5)
     ap.add_argument("--ack-timeout", type=float, default=0.0, help="wait for acknowledgements (s)")
     ap.add_argument("--scenario", action="store_true")
@@ -60,8 +61,9 @@ def main():
         pubs_all = pubs + [sp]
     else:
         pubs_all = pubs
+    wait_on = [p for p in pubs_all if not a.wait_on or p.topic_name in a.wait_on.split(",")]
     deadline = time.monotonic() + 30
-    while any(p.get_subscription_count() < a.wait_subs for p in pubs_all):
+    while any(p.get_subscription_count() < a.wait_subs for p in wait_on):
         rclpy.spin_once(node, timeout_sec=0.05)
         if time.monotonic() > deadline:
             print("TIMEOUT waiting for subscribers", flush=True)
