@@ -80,7 +80,9 @@ class Recorder(Node):
         Param("duration", 0.0, "Stop after this time; 0 = until SIGINT/SIGTERM", lo=0.0, hi=1e7,
               unit="s"),
         Param("max_messages", 0, "Stop after this many messages; 0 = unlimited", lo=0, hi=2**62),
-        Param("executor", "single", "rclpy executor", choices=("single", "events")),
+        Param("executor", "single", "rclpy executor: single (SingleThreadedExecutor) or events "
+              "(rclpy's experimental EventsExecutor: faster, but log time = callback time)",
+              choices=("single", "events")),
     ]
 
     def __init__(self):
@@ -117,8 +119,20 @@ class Recorder(Node):
 
     def make_executor(self):
         if self.p["executor"] == "events":
-            from rclpy.experimental import EventsExecutor
+            import signal
 
+            from rclpy.experimental import EventsExecutor
+            from rclpy.signals import uninstall_signal_handlers
+
+            # The experimental EventsExecutor loses the exception of rclpy's
+            # SIGINT/SIGTERM handling (SystemError); stop through `done` instead.
+            uninstall_signal_handlers()
+
+            def stop(signum, frame):
+                self.done = True
+
+            signal.signal(signal.SIGINT, stop)
+            signal.signal(signal.SIGTERM, stop)
             return EventsExecutor()
         return None
 
@@ -179,7 +193,17 @@ class Recorder(Node):
             if limit and writer.message_count >= limit:
                 self.done = True
 
-        return cb
+        def cb_events(raw: bytes) -> None:
+            # rclpy 7.1's EventsExecutor fails on (msg, info) callbacks: log and
+            # publish time are the callback time here.
+            if self.done:
+                return
+            now = time.time_ns()
+            writer.write(topic, raw, now, now)
+            if limit and writer.message_count >= limit:
+                self.done = True
+
+        return cb_events if self.p["executor"] == "events" else cb
 
     def _flush(self):
         n = self.writer.message_count
