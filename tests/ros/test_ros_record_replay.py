@@ -59,10 +59,11 @@ def mcap_of(bag: Path) -> Path:
     return bag / meta["relative_file_paths"][0]
 
 
-def record_session(out: Path, n: int, sig=signal.SIGINT, scratch: Path | None = None) -> Path:
+def record_session(out: Path, n: int, sig=signal.SIGINT, scratch: Path | None = None,
+                   params=()) -> Path:
     """Record n chunks per topic (+ the scenario), wait until the recorder has
     flushed all of them, then stop it with ``sig``; asserts a clean exit."""
-    rec = record(out, name=f"record-{out.name}")
+    rec = record(out, *params, name=f"record-{out.name}")
     pub = None
     expected = n * len(TOPICS) + 1
     try:
@@ -219,10 +220,11 @@ def test_replay_reconstructs_signal_bit_for_bit(recorded, tmp_path, procs):
     assert meta["scenario"]["case_name"] == "test" and meta["scenario"]["seed"] == SEED
 
 
-def test_record_sigterm_gives_complete_bag(tmp_path):
+@pytest.mark.parametrize("executor", ["single", "events"])
+def test_record_sigterm_gives_complete_bag(tmp_path, executor):
     from rollnoise_ros.bag import open_bag
 
-    out = record_session(tmp_path / "term", 5, sig=signal.SIGTERM)
+    out = record_session(tmp_path / "term", 5, sig=signal.SIGTERM, params=(f"executor:={executor}",))
     r = open_bag(out)
     assert r.message_count == 5 * len(TOPICS) + 1
     assert {t: i.message_count for t, i in r.topics.items()} == {**{t: 5 for t in TOPICS}, SCENARIO: 1}
