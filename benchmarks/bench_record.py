@@ -12,6 +12,8 @@
 2. Publish-to-callback latency of the same chunks to a subscriber process that
    deserializes them (header.stamp carries the send time here), at 25 chunks/s
    per topic (25.6 kHz / 1024, real time) and faster: p50 / p99 / max.
+3. Crash loss: SIGKILL the recorder mid-stream, recover the bag, and report
+   the time between the last recovered message and the kill.
 
 Every process gets LOCALHOST discovery, a private ROS_DOMAIN_ID and a temporary
 ROS_LOG_DIR. Usage: .venv/bin/python benchmarks/bench_record.py [--quick]
@@ -198,6 +200,30 @@ def latency(env, n, rate) -> dict:
             "max": float(lat.max())}
 
 
+def kill_loss(env, rate, workdir, run) -> dict:
+    """SIGKILL the recorder (default chunk_size / flush_period) mid-stream, recover,
+    and measure how much data before the kill is missing."""
+    from rollnoise_ros.bag import open_bag, recover
+
+    bag = Path(workdir) / f"kill_{int(rate)}_{run}"
+    exe = Path(sys.executable).parent / "rollnoise-record"
+    rec = start([exe, "--ros-args", "-p", f"output:={bag}", "-p", "discover_period:=0.2"], env)
+    read_until(rec, "[INFO]")
+    pub = start([sys.executable, __file__, "--role", "pub", "--n", str(10**7), "--rate", str(rate)], env)
+    read_until(pub, "READY")
+    time.sleep(2.0 + 0.37 * run)  # kill at varying phases of the flush cycle
+    t_kill = time.time_ns()
+    os.kill(rec.pid, signal.SIGKILL)
+    rec.wait(30)
+    os.killpg(pub.pid, signal.SIGKILL)
+    pub.wait(30)
+    res = recover(bag, backup=False)
+    r = open_bag(bag)
+    last = max(m.log_time_ns for m in r.messages())
+    shutil.rmtree(bag, ignore_errors=True)
+    return {"recovered": res.message_count, "loss_s": (t_kill - last) / 1e9}
+
+
 def main() -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--role", choices=["pub", "sub"])
@@ -206,6 +232,7 @@ def main() -> int:
     ap.add_argument("--linger", type=float, default=0.5)
     ap.add_argument("--timeout", type=float, default=60)
     ap.add_argument("--quick", action="store_true", help="shorter runs")
+    ap.add_argument("--part", choices=["all", "throughput", "latency", "kill"], default="all")
     a = ap.parse_args()
     if a.role == "pub":
         return role_pub(a)
@@ -219,27 +246,49 @@ def main() -> int:
     rt = FS / N  # 25 chunks/s per topic = real time
     print(f"bench_record: 3 topics x single-channel {N}-sample float64 VibrationChunks "
           f"(real time = {rt:g} chunks/s per topic at {FS / 1000:g} kHz); ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']}")
-    print("\n[1] publisher -> rollnoise-record throughput (from the bag)")
-    print(f"{'executor':>8} {'target/topic':>12} {'sent':>6} {'recorded':>8} {'lost':>5} "
-          f"{'pub msg/s':>10} {'rec msg/s':>10} {'rec MB/s':>9} {'x realtime':>10}")
     try:
-        for executor in ("single", "events"):
-            for rate, n in ((0.0, int(4000 * q)), (50 * rt, int(5000 * q)), (100 * rt, int(7500 * q))):
-                r = throughput(env, n, rate, executor, work)
-                tgt = "unpaced" if rate == 0 else f"{rate:g}/s"
-                print(f"{executor:>8} {tgt:>12} {r['sent']:>6} {r['recorded']:>8} {r['lost']:>5} "
-                      f"{r['pub_rate']:>10.0f} {r['rec_rate']:>10.0f} {r['rec_mbps']:>9.1f} "
-                      f"{r['rec_rate'] / len(TOPICS) / rt:>10.1f}", flush=True)
-        print("\n[2] publish -> callback latency (deserializing subscriber)")
-        print(f"{'chunks/s/topic':>14} {'x realtime':>10} {'received':>9} {'p50 ms':>7} {'p99 ms':>7} {'max ms':>7}")
-        for rate, secs in ((rt, 10), (10 * rt, 4), (50 * rt, 3)):
-            r = latency(env, int(rate * secs * q), rate)
-            print(f"{rate:>14g} {rate / rt:>10g} {r['received']:>4}/{r['sent']:<4} {r['p50']:>7.3f} "
-                  f"{r['p99']:>7.3f} {r['max']:>7.3f}", flush=True)
+        if a.part in ("all", "throughput"):
+            _throughput_table(env, work, q, rt)
+        if a.part in ("all", "latency"):
+            _latency_table(env, q, rt)
+        if a.part in ("all", "kill"):
+            _kill_table(env, work, rt)
     finally:
         shutil.rmtree(work, ignore_errors=True)
         shutil.rmtree(env["ROS_LOG_DIR"], ignore_errors=True)
     return 0
+
+
+def _throughput_table(env, work, q, rt):
+    print("\n[1] publisher -> rollnoise-record throughput (from the bag)")
+    print(f"{'executor':>8} {'target/topic':>12} {'sent':>6} {'recorded':>8} {'lost':>5} "
+          f"{'pub msg/s':>10} {'rec msg/s':>10} {'rec MB/s':>9} {'x realtime':>10}")
+    for executor in ("single", "events"):
+        for rate, n in ((0.0, int(4000 * q)), (50 * rt, int(5000 * q)), (100 * rt, int(7500 * q))):
+            r = throughput(env, n, rate, executor, work)
+            tgt = "unpaced" if rate == 0 else f"{rate:g}/s"
+            print(f"{executor:>8} {tgt:>12} {r['sent']:>6} {r['recorded']:>8} {r['lost']:>5} "
+                  f"{r['pub_rate']:>10.0f} {r['rec_rate']:>10.0f} {r['rec_mbps']:>9.1f} "
+                  f"{r['rec_rate'] / len(TOPICS) / rt:>10.1f}", flush=True)
+
+
+def _latency_table(env, q, rt):
+    print("\n[2] publish -> callback latency (deserializing subscriber)")
+    print(f"{'chunks/s/topic':>14} {'x realtime':>10} {'received':>9} {'p50 ms':>7} {'p99 ms':>7} {'max ms':>7}")
+    for rate, secs in ((rt, 10), (10 * rt, 4), (50 * rt, 3)):
+        r = latency(env, int(rate * secs * q), rate)
+        print(f"{rate:>14g} {rate / rt:>10g} {r['received']:>4}/{r['sent']:<4} {r['p50']:>7.3f} "
+              f"{r['p99']:>7.3f} {r['max']:>7.3f}", flush=True)
+
+
+def _kill_table(env, work, rt):
+    print("\n[3] SIGKILL of the recorder (defaults: chunk_size 256 KiB, flush_period 0.5 s), "
+          "then rollnoise-bag recover")
+    print(f"{'chunks/s/topic':>14} {'run':>4} {'recovered msgs':>15} {'data lost before kill [s]':>26}")
+    for rate in (rt, 50 * rt):
+        for run in range(3):
+            r = kill_loss(env, rate, work, run)
+            print(f"{rate:>14g} {run:>4} {r['recovered']:>15} {r['loss_s']:>26.3f}", flush=True)
 
 
 if __name__ == "__main__":
