@@ -85,11 +85,20 @@ class Recorder(Node):
               choices=("single", "events")),
     ]
 
-    def __init__(self):
-        super().__init__("rollnoise_record")
+    def __init__(self, node_name: str = "rollnoise_record", **node_kwargs):
+        # node_kwargs (e.g. parameter_overrides, context) let a launcher such as
+        # `rollnoise up` run several nodes in one process.
+        super().__init__(node_name, **node_kwargs)
         self.done = False
         self.exit_code = 0
-        self.p = declare(self, self.PARAMS)
+        try:
+            self.p = declare(self, self.PARAMS)
+            self._setup()
+        except Exception:
+            self.destroy_node()
+            raise
+
+    def _setup(self):
         out = self.p["output"] or default_output()
         self.writer = BagWriter(
             out,

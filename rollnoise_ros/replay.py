@@ -123,11 +123,20 @@ class Replay(Node):
               "is unknown", lo=1, hi=100000, unit="messages"),
     ]
 
-    def __init__(self):
-        super().__init__("rollnoise_replay")
+    def __init__(self, node_name: str = "rollnoise_replay", **node_kwargs):
+        # node_kwargs (e.g. parameter_overrides, context) let a launcher such as
+        # `rollnoise up` run several nodes in one process.
+        super().__init__(node_name, **node_kwargs)
         self.done = False
         self.exit_code = 0
-        self.p = declare(self, self.PARAMS)
+        try:
+            self.p = declare(self, self.PARAMS)
+            self._setup()
+        except Exception:
+            self.destroy_node()
+            raise
+
+    def _setup(self):
         if not self.p["bag"]:
             raise nodeutil.UsageError("parameter 'bag' is required: --ros-args -p bag:=PATH")
         self.reader = open_bag(self.p["bag"])

@@ -128,3 +128,28 @@ def test_replay_via_ros2run_loops_and_publishes(tmp_path, procs):
         node.destroy_node()
     finally:
         rclpy.try_shutdown()
+
+
+def test_nodes_accept_parameter_overrides_in_process(tmp_path):
+    """A launcher (`rollnoise up`) can create the nodes in one process with parameter_overrides."""
+    import rclpy
+    from rclpy.parameter import Parameter
+
+    from rollnoise_ros.params import ParamError
+    from rollnoise_ros.record import Recorder
+
+    rclpy.init(args=[])
+    try:
+        rec = Recorder(parameter_overrides=[Parameter("output", value=str(tmp_path / "inproc")),
+                                            Parameter("flush_period", value=2)])
+        assert rec.p["flush_period"] == 2.0 and rec.output == str(tmp_path / "inproc")
+        rec.finish()
+        rec.destroy_node()
+        with pytest.raises(ParamError, match="'queue_depth' = 0 is out of range"):
+            Recorder(parameter_overrides=[Parameter("output", value=str(tmp_path / "x")),
+                                          Parameter("queue_depth", value=0)])
+    finally:
+        rclpy.try_shutdown()
+    from rollnoise_ros.bag import open_bag
+
+    assert open_bag(tmp_path / "inproc").message_count == 0
