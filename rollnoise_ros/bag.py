@@ -490,14 +490,15 @@ class BagReader:
     metadata: dict | None
 
     def messages(self, topics: list[str] | None = None) -> Iterator[BagMessage]:
-        """Yield messages in log-time order. Raises BagError on a corrupt chunk."""
+        """Yield messages in log-time order. Raises BagError on a corrupt chunk (CRC checked)."""
         from mcap.exceptions import McapError
         from mcap.reader import make_reader
+        from mcap.stream_reader import CRCValidationError
 
         wanted = set(topics) if topics else None
         for f in self.mcap_files:
             with open(f, "rb") as fh:
-                reader = make_reader(fh)
+                reader = make_reader(fh, validate_crcs=True)
                 try:
                     for schema, channel, message in reader.iter_messages(
                         topics=list(wanted) if wanted else None, log_time_order=True
@@ -509,7 +510,7 @@ class BagReader:
                             message.log_time,
                             message.publish_time,
                         )
-                except (McapError, struct.error, zlib.error, EOFError, ValueError) as exc:
+                except (McapError, CRCValidationError, struct.error, zlib.error, EOFError, ValueError) as exc:
                     raise BagError(f"bag is corrupt: {f}: {type(exc).__name__}: {exc}") from None
 
 

@@ -45,7 +45,8 @@ def main():
 
         return cb
 
-    subs = [node.create_subscription(VibrationChunk, t, cb_for(t), T.qos("chunk")) for t in topics]
+    for t in topics:
+        node.create_subscription(VibrationChunk, t, cb_for(t), T.qos("chunk"))
     if a.scenario:
         node.create_subscription(Scenario, T.SCENARIO_TOPIC, lambda m: scen.append(m), T.qos("scenario"))
     print("READY", flush=True)

@@ -64,3 +64,35 @@ def test_replay_unknown_topic(tmp_path):
     r = run("replay", f"bag:={tmp_path / 'b'}", "topics:=['/nope']")
     assert r.returncode == 2
     assert r.stderr.strip() == "replay: error: parameter 'topics': '/nope' is not in the bag (bag topics: /rollnoise/x)"
+
+
+def test_replay_corrupt_chunk(tmp_path):
+    """A complete, indexed bag whose chunk data was damaged: CRC error, exit 2, one line."""
+    from mcap.reader import make_reader
+
+    from rollnoise_ros.bag import BagWriter
+
+    bag = tmp_path / "c"
+    w = BagWriter(bag, chunk_size=4096)
+    w.add_topic("/rollnoise/x", "rollnoise_interfaces/msg/VibrationChunk")
+    from rclpy.serialization import serialize_message
+
+    from rollnoise_interfaces.msg import VibrationChunk
+
+    for i in range(20):
+        m = VibrationChunk()
+        m.first_sample_index = i
+        w.write("/rollnoise/x", serialize_message(m) + bytes(1000), 10**18 + i * 10**6)
+    w.close()
+    f = next(bag.glob("*.mcap"))
+    with open(f, "rb") as fh:
+        ci = sorted(make_reader(fh).get_summary().chunk_indexes, key=lambda c: c.chunk_start_offset)[2]
+    data = bytearray(f.read_bytes())
+    data[ci.chunk_start_offset + ci.chunk_length - 10] ^= 0xFF
+    f.write_bytes(bytes(data))
+    r = run("replay", f"bag:={bag}", "rate:=100.0")
+    assert r.returncode == 2, (r.stdout, r.stderr)
+    # the error is found while playing, after the node's "[INFO] replaying ..." log line
+    lines = [x for x in r.stderr.strip().splitlines() if not x.startswith("[INFO]")]
+    assert len(lines) == 1 and lines[0].startswith("replay: error: bag is corrupt:"), r.stderr
+    assert "crc" in lines[0].lower()
