@@ -150,6 +150,22 @@ def case(name: str) -> Scenario:
     return paper_case(m.group(1), float(m.group(2)))
 
 
+def from_parameters(case_name: str = "stiff-300", speed_kmh: float | None = None,
+                    pad_stiffness_npm: float | None = None,
+                    roughness_offset_db: float | None = None) -> Scenario:
+    """A paper case with optional overrides (None keeps the case's value); what the ROS
+    simulator node's parameters map to."""
+    s = case(case_name)
+    changes = {}
+    if speed_kmh is not None:
+        changes["speed_mps"] = validate.in_range("speed_kmh", speed_kmh, 0.0, 540.0, "km/h", lo_open=True) / 3.6
+    if pad_stiffness_npm is not None:
+        changes["track"] = s.track.with_(pad=replace(s.track.pad, stiffness_npm=pad_stiffness_npm))
+    if roughness_offset_db is not None:
+        changes["roughness_offset_db"] = roughness_offset_db
+    return s.replace(**changes) if changes else s
+
+
 # ----------------------------------------------------------------------------------------
 # JSON-able encoding of the (nested, frozen) dataclasses
 

@@ -67,7 +67,7 @@ D1 = np.array([1 / 280, -4 / 105, 1 / 5, -4 / 5, 0.0, 4 / 5, -1 / 5, 4 / 105, -1
 D2 = np.array([-1 / 560, 8 / 315, -1 / 5, 8 / 5, -205 / 72, 8 / 5, -1 / 5, 8 / 315, -1 / 560])
 LOOKAHEAD = 4
 RING_BLOCK = 8192
-ENGINE_BLOCK = 256                  # samples per kernel call (a multiple of kernels.GROUP)
+ENGINE_BLOCK = 4                    # the engine advances in whole groups of kernels.GROUP samples
 ROUGHNESS_TAPER = (0.40, 0.50)      # fractions of fs
 CROSSFADE_S = 0.02
 CONTACT_MODELS = ("hertz", "linear")
@@ -250,9 +250,18 @@ class Simulator:
         self._ones = np.ones(0)
 
     # ------------------------------------------------------------------ runtime changes
-    def set_scenario(self, new: Scenario) -> int:
-        """Apply a changed scenario between chunks. Returns the first sample index computed
-        with it. Only the fields in :data:`RUNTIME_FIELDS` may change."""
+    def prepare(self, new: Scenario) -> None:
+        """Validate a scenario for :meth:`set_scenario` and build (or load) its rail table into
+        the disk cache, without touching the running state: safe to call from a worker thread
+        while this simulator keeps stepping, so that the later switch is fast."""
+        self._check_change(new)
+        self._check_runnable(new)
+        moving = new.kinematics == "moving"
+        spec = greens.TableSpec(self.support, new.speed_mps if moving else 0.0, self.fs, self.n_lags,
+                                self.n_bins, x_contact_m=self.x_contact)
+        greens.moving_table(new.track, spec, None, self.use_cache)
+
+    def _check_change(self, new: Scenario) -> list[str]:
         if not isinstance(new, Scenario):
             raise ValueError(f"scenario = {type(new).__name__}: must be a rollnoise_core.Scenario")
         old = self.scenario
@@ -261,10 +270,17 @@ class Simulator:
         if bad:
             raise ValueError(f"scenario {', '.join(bad)}: cannot change at run time "
                              f"(allowed: {', '.join(RUNTIME_FIELDS[:-1])}); start a new Simulator")
-        if not changed:
-            return self._eng_index
         if "track" in changed and new.track.spacing_m != old.track.spacing_m:
             raise ValueError("scenario track spacing_m: cannot change at run time; start a new Simulator")
+        return changed
+
+    def set_scenario(self, new: Scenario) -> int:
+        """Apply a changed scenario between chunks. Returns the first sample index computed
+        with it. Only the fields in :data:`RUNTIME_FIELDS` may change."""
+        old = self.scenario
+        changed = self._check_change(new)
+        if not changed:
+            return self._eng_index
         self._check_runnable(new)
         if "speed_mps" in changed:
             self._seg_x = self._position(np.array([self._eng_index]))[0]
