@@ -151,7 +151,8 @@ def run_contact(phase_bin, rough, blend, table, hbar, ring, head_arr, z_re, z_im
     that impulse invariance misses; ``y_w_const = c_rigid P0`` is its share from the preload.
 
     Contact: ``contact = [model, C_H, k_H, delta0, delta_ref, P0, delta_prev, carry, c_wheel,
-    y_w_const]`` with model 0 = Hertz with loss of contact (``delta + c C_H delta^1.5 =
+    y_w_const, y_modes, a_modes]`` (the last two carry the wheel's predictions between calls, so
+    that the arithmetic does not depend on where calls start) with model 0 = Hertz with loss of contact (``delta + c C_H delta^1.5 =
     delta_pred``, ``c = c0 + c_wheel``, solved by Newton in ``u = sqrt(delta)`` on the current
     sample), 1 = linearised about the preload.
     Returns the number of samples without contact.
@@ -163,12 +164,9 @@ def run_contact(phase_bin, rough, blend, table, hbar, ring, head_arr, z_re, z_im
     delta_prev, carry, c_wheel, y_w_const = contact[6], contact[7], contact[8], contact[9]
     n_modes = z_re.size
     b_wheel = 0.0                                   # d y_modes(n+1) / d F[n]
-    a_modes = 0.0                                   # y_modes(n+1) - b_wheel F[n]
-    y_modes = 0.0
     for l in range(n_modes):
         b_wheel += z_coef[l] * m_im[l]
-        a_modes += z_coef[l] * (m_re[l] * z_im[l] + m_im[l] * z_re[l])
-        y_modes += z_coef[l] * z_im[l]
+    y_modes, a_modes = contact[10], contact[11]     # y_modes(n), y_modes(n+1) - b_wheel F[n]
     rig_a, rig_b = rigid[0], rigid[1]
     rows = np.empty(GROUP, np.int64)
     wa = np.empty(GROUP)                            # weight of row b
@@ -246,6 +244,8 @@ def run_contact(phase_bin, rough, blend, table, hbar, ring, head_arr, z_re, z_im
     rigid[0], rigid[1] = rig_a, rig_b
     contact[6] = delta_prev
     contact[7] = carry
+    contact[10] = y_modes
+    contact[11] = a_modes
     return lost
 
 

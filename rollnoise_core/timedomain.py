@@ -195,6 +195,11 @@ class Simulator:
         self._c_rigid = dt * dt / (12.0 * s.wheel.mass_kg)
         self._c_wheel = (static - discrete) + self._c_rigid
 
+    def _modes_prediction(self):
+        """The part of the next sample's modal wheel displacement known before the current
+        force (kernel state; recomputed when the poles change)."""
+        self._contact_arr[11] = np.sum(self._z_coef * (self._m_re * self._z_im + self._m_im * self._z_re))
+
     def _roughness_stream(self, s: Scenario) -> RoughnessStream:
         v = s.speed_mps
         lo, hi = ROUGHNESS_TAPER
@@ -218,7 +223,7 @@ class Simulator:
         self.scenario = s
         self._table(s)
         self._wheel(s)
-        self._contact_arr = np.zeros(10)
+        self._contact_arr = np.zeros(12)
         self._contact(s)
         p0 = s.preload_n
         # static equilibrium on the bay-averaged track: ring = contributions of an infinite
@@ -232,6 +237,8 @@ class Simulator:
         mult = self._m_re + 1j * self._m_im
         z = p0 * mult / (1.0 - mult)
         self._z_re, self._z_im = z.real.copy(), z.imag.copy()
+        self._contact_arr[10] = np.sum(self._z_coef * self._z_im)
+        self._modes_prediction()
         self._rigid = np.zeros(2)
         y_r0 = self._ring[0] + self._contact_arr[7] + self._hbar[0] * p0
         y_w0 = -np.sum(self._z_coef * self._z_im) + self._c_rigid * p0 - self._c_wheel * p0
@@ -289,6 +296,7 @@ class Simulator:
             self._table(new)
         if "speed_mps" in changed:
             self._wheel(new)
+            self._modes_prediction()
         self.scenario = new
         self._contact(new)
         if {"speed_mps", "preload_n"} & set(changed):   # new sampling grid or contact patch
