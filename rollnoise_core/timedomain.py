@@ -257,12 +257,17 @@ class Simulator:
         self._ones = np.ones(0)
 
     # ------------------------------------------------------------------ runtime changes
+    def check(self, new: Scenario) -> None:
+        """Raise ValueError (one line) if :meth:`set_scenario` would refuse ``new``; fast
+        (no table build), so a caller can accept or reject a change before :meth:`prepare`."""
+        self._check_change(new)
+        self._check_runnable(new)
+
     def prepare(self, new: Scenario) -> None:
         """Validate a scenario for :meth:`set_scenario` and build (or load) its rail table into
         the disk cache, without touching the running state: safe to call from a worker thread
         while this simulator keeps stepping, so that the later switch is fast."""
-        self._check_change(new)
-        self._check_runnable(new)
+        self.check(new)
         moving = new.kinematics == "moving"
         spec = greens.TableSpec(self.support, new.speed_mps if moving else 0.0, self.fs, self.n_lags,
                                 self.n_bins, x_contact_m=self.x_contact)
