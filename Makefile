@@ -6,7 +6,7 @@ VENV_ABS = $(abspath $(VENV))
 STAMP  := $(VENV)/.rollnoise-installed
 SOURCES := pyproject.toml setup.py setup.cfg package.xml resource/rollnoise_ros \
            $(wildcard ros_exec/*) \
-           $(shell find rollnoise_core rollnoise_ros -name '*.py' -o -name '*.csv' 2>/dev/null)
+           $(shell find rollnoise_core rollnoise_ros -name '*.py' -o -name '*.csv' -o -name '*.xml' 2>/dev/null)
 OUT    ?= results
 
 # ROS 2 part (docs/ROS.md): Python deps from the ros-jazzy-* wheels, then the

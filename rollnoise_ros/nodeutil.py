@@ -8,13 +8,20 @@
   ``--ros-args -p name:=value``);
 * bad parameters / unusable input (:class:`UsageError`, ParamError, BagError)
   give one line ``<prog>: error: ...`` on stderr and exit code 2, no traceback;
-* spins until the node reports ``done`` or SIGINT/SIGTERM shuts the context
-  down, then calls ``node.finish()`` (with further SIGINT/SIGTERM ignored, so a
-  second Ctrl-C cannot corrupt the output) and returns ``node.exit_code``.
+* spins until the node reports ``done`` or SIGINT/SIGTERM arrives, then
+  *drains* (nodes with a ``received`` counter: keeps spinning while messages
+  that already reached the process are still being taken, up to
+  ``DRAIN_LIMIT_S``; a consumer that stops after its publisher finished so
+  loses nothing), calls ``node.finish()`` (with further SIGINT/SIGTERM ignored,
+  so a second Ctrl-C cannot corrupt the output) and returns ``node.exit_code``.
+
+rclpy's own signal handlers are not installed (they would shut the context
+down at the first SIGINT, before the drain).
 
 A node class is an rclpy Node subclass constructed without arguments, with a
 ``PARAMS`` list of :class:`rollnoise_ros.params.Param`, a ``done`` flag, an
-``exit_code`` and a ``finish()`` method; optionally ``make_executor()``.
+``exit_code`` and a ``finish()`` method; optionally ``make_executor()``,
+``received`` (int) and ``request_stop()`` (called at the signal).
 See record.py for the pattern.
 """
 
@@ -23,12 +30,38 @@ from __future__ import annotations
 import importlib
 import signal
 import sys
+import time
 
 from rollnoise_ros import rosenv
 
 
+DRAIN_IDLE_S = 0.15  # drain ends after this long without a new message
+DRAIN_LIMIT_S = 3.0  # ... or after this long in total
+
+
 class UsageError(ValueError):
     """Bad user input detected by a node (one-line text)."""
+
+
+def drain(executor, node, idle_s: float = DRAIN_IDLE_S, limit_s: float = DRAIN_LIMIT_S) -> int:
+    """Spin until ``node.received`` stops growing for ``idle_s`` (at most ``limit_s``, or
+    until the node sets ``done``: a node that sees a message received after the stop
+    request knows it has taken everything that arrived before).
+
+    Returns the number of messages taken while draining.
+    """
+    start = node.received
+    t_end = time.monotonic() + limit_s
+    last_change = time.monotonic()
+    last = node.received
+    while time.monotonic() < t_end and not node.done:
+        executor.spin_once(timeout_sec=0.02)
+        now = time.monotonic()
+        if node.received != last:
+            last, last_change = node.received, now
+        elif now - last_change >= idle_s:
+            break
+    return node.received - start
 
 
 def import_message_class(type_name: str):
@@ -80,18 +113,30 @@ def run(prog: str, node_class, argv=None) -> int:
         )
         return 2
 
+    from rclpy.signals import SignalHandlerOptions
+
     try:
-        rclpy.init(args=args)
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     except Exception as exc:  # malformed --ros-args
         print(f"{prog}: error: invalid ROS arguments: {exc}", file=sys.stderr)
         return 2
+    stop = []
     node = None
+
+    def on_signal(signum, frame):
+        stop.append(signum)
+        if node is not None and hasattr(node, "request_stop"):
+            node.request_stop()
+
+    old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
     try:
         try:
             node = node_class()
         except (ParamError, BagError, UsageError) as exc:
             print(f"{prog}: error: {exc}", file=sys.stderr)
             return 2
+        if stop:  # signalled while the node was being set up
+            on_signal(stop[0], None)
         executor = node.make_executor() if hasattr(node, "make_executor") else None
         if executor is None:
             from rclpy.executors import SingleThreadedExecutor
@@ -99,21 +144,45 @@ def run(prog: str, node_class, argv=None) -> int:
             executor = SingleThreadedExecutor()
         executor.add_node(node)
         try:
-            while rclpy.ok() and not node.done:
+            while rclpy.ok() and not node.done and not stop:
                 executor.spin_once(timeout_sec=0.1)
+            if stop and rclpy.ok() and hasattr(node, "received"):
+                drain(executor, node)
         except (KeyboardInterrupt, ExternalShutdownException):
             pass
         except (BagError, UsageError) as exc:
             print(f"{prog}: error: {exc}", file=sys.stderr)
             node.exit_code = 2
-        old = {s: signal.signal(s, signal.SIG_IGN) for s in (signal.SIGINT, signal.SIGTERM)}
-        try:
-            node.finish()
-        finally:
-            for s, h in old.items():
-                signal.signal(s, h)
+        for s in old:
+            signal.signal(s, signal.SIG_IGN)
+        node.finish()
         return int(node.exit_code)
     finally:
+        for s, h in old.items():
+            signal.signal(s, h)
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
+
+
+def write_json_atomic(path, obj) -> None:
+    """Write ``obj`` as JSON to ``path`` all at once (temporary file + rename)."""
+    import json
+    import os
+    import tempfile
+
+    path = os.fspath(path)
+    directory = os.path.dirname(os.path.abspath(path))
+    os.makedirs(directory, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=directory, prefix=".tmp-", suffix=".json")
+    try:
+        with os.fdopen(fd, "w") as f:
+            json.dump(obj, f, indent=1)
+            f.write("\n")
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except OSError:
+            pass
+        raise

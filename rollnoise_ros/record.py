@@ -13,15 +13,19 @@ metadata and metadata.yaml) so replay can offer the same.
 The subscription QoS adapts to the publishers like rosbag2: RELIABLE if all
 publishers are reliable, TRANSIENT_LOCAL if all are transient-local (so the
 latched scenario is recorded even if it was published before the recorder
-started); KEEP_LAST(``queue_depth``).
+started). History: KEEP_ALL by default (``history``), so a recorder that falls
+behind keeps what it was sent instead of overwriting it (bounded by the DDS
+resource limits; with the simulator's flow control at ``pacing=max`` this
+slows the simulator down instead of losing chunks), or KEEP_LAST(``queue_depth``).
 
 Log time of a message = its receive time (system clock); publish time = its
 source timestamp. See :mod:`rollnoise_ros.bag` for the file format and the
 crash-safety bound; ``rollnoise-bag recover DIR`` repairs a bag whose recorder
 was killed.
 
-Stops on SIGINT/SIGTERM (bag complete and indexed), after ``duration``
-seconds or ``max_messages`` messages.
+Stops on SIGINT/SIGTERM (after taking the messages that already reached the
+process, see :func:`rollnoise_ros.nodeutil.drain`; the bag is complete and
+indexed), after ``duration`` seconds or ``max_messages`` messages.
 """
 
 from rollnoise_ros import rosenv
@@ -43,7 +47,7 @@ from rollnoise_ros.topics import NAMESPACE  # noqa: E402
 PROG = "record"
 
 
-def subscription_qos(endpoints, depth: int) -> QoSProfile:
+def subscription_qos(endpoints, depth: int, keep_all: bool = False) -> QoSProfile:
     """Request QoS compatible with all offering publishers (rosbag2's rule)."""
     reliable = bool(endpoints) and all(
         e.qos_profile.reliability == ReliabilityPolicy.RELIABLE for e in endpoints
@@ -52,7 +56,7 @@ def subscription_qos(endpoints, depth: int) -> QoSProfile:
         e.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for e in endpoints
     )
     return QoSProfile(
-        history=HistoryPolicy.KEEP_LAST,
+        history=HistoryPolicy.KEEP_ALL if keep_all else HistoryPolicy.KEEP_LAST,
         depth=depth,
         reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
         durability=DurabilityPolicy.TRANSIENT_LOCAL if transient else DurabilityPolicy.VOLATILE,
@@ -75,8 +79,12 @@ class Recorder(Node):
               "reaches this size", lo=4096, hi=64 * 1024 * 1024, unit="bytes"),
         Param("flush_period", 0.5, "A partly filled chunk is written after this time, which bounds "
               "the data lost by a SIGKILL", lo=0.05, hi=60.0, unit="s"),
-        Param("queue_depth", 500, "KEEP_LAST depth of each subscription", lo=1, hi=100000,
-              unit="messages"),
+        Param("history", "keep_all", "Subscription history: keep_all (a recorder that falls behind "
+              "keeps every message it was sent, up to the DDS resource limits) or keep_last "
+              "(the newest queue_depth messages; older ones are dropped)",
+              choices=("keep_all", "keep_last")),
+        Param("queue_depth", 500, "KEEP_LAST depth of each subscription (history keep_last)",
+              lo=1, hi=100000, unit="messages"),
         Param("duration", 0.0, "Stop after this time; 0 = until SIGINT/SIGTERM", lo=0.0, hi=1e7,
               unit="s"),
         Param("max_messages", 0, "Stop after this many messages; 0 = unlimited", lo=0, hi=2**62),
@@ -115,6 +123,7 @@ class Recorder(Node):
         self._subs = {}
         self._skipped: set[str] = set()
         self._t0 = time.monotonic()
+        self._stop_ns = None
         self._last_flush_count = 0
         self.get_logger().info(
             f"recording to {self.output} "
@@ -128,22 +137,19 @@ class Recorder(Node):
 
     def make_executor(self):
         if self.p["executor"] == "events":
-            import signal
-
             from rclpy.experimental import EventsExecutor
-            from rclpy.signals import uninstall_signal_handlers
 
-            # The experimental EventsExecutor loses the exception of rclpy's
-            # SIGINT/SIGTERM handling (SystemError); stop through `done` instead.
-            uninstall_signal_handlers()
-
-            def stop(signum, frame):
-                self.done = True
-
-            signal.signal(signal.SIGINT, stop)
-            signal.signal(signal.SIGTERM, stop)
             return EventsExecutor()
         return None
+
+    def request_stop(self):
+        """SIGINT/SIGTERM: keep what was received before now, then stop (see nodeutil.drain)."""
+        self._stop_ns = time.time_ns()
+
+    @property
+    def received(self) -> int:
+        """Messages written so far (nodeutil.drain watches it)."""
+        return self.writer.message_count
 
     def _resolve(self, topic: str) -> str:
         if topic.startswith("/"):
@@ -179,7 +185,8 @@ class Recorder(Node):
                 type_hash = ""
             self.writer.add_topic(name, msg_type, qos_list, type_hash, message_definition(msg_type))
             self._subs[name] = self.create_subscription(
-                cls, name, self._callback_for(name), subscription_qos(pubs, self.p["queue_depth"]),
+                cls, name, self._callback_for(name),
+                subscription_qos(pubs, self.p["queue_depth"], self.p["history"] == "keep_all"),
                 raw=True,
             )
             self.get_logger().info(f"recording {name} [{msg_type}] from {len(pubs)} publisher(s)")
@@ -197,6 +204,9 @@ class Recorder(Node):
             if self.done:
                 return
             recv = info.get("received_timestamp") or time.time_ns()
+            if self._stop_ns is not None and recv > self._stop_ns:
+                self.done = True  # arrived after the stop request: everything before is in
+                return
             writer.write(topic, raw, recv, info.get("source_timestamp") or recv,
                          info.get("publication_sequence_number") or 0)
             if limit and writer.message_count >= limit:
@@ -208,6 +218,9 @@ class Recorder(Node):
             if self.done:
                 return
             now = time.time_ns()
+            if self._stop_ns is not None and now > self._stop_ns + 10**8:
+                self.done = True  # no receive time here: 0.1 s of slack for what was queued
+                return
             writer.write(topic, raw, now, now)
             if limit and writer.message_count >= limit:
                 self.done = True

@@ -14,7 +14,11 @@ its top). It
   (no wheel bootstrapper) any RMW is accepted;
 * optionally makes the ament index of this interpreter's prefix visible
   (``AMENT_PREFIX_PATH``), which the PyPI wheels do not set but which
-  ``ament_index_python`` (message definition look-up, ``ros2 run``) needs.
+  ``ament_index_python`` (message definition look-up, ``ros2 run``) needs;
+* points Fast DDS at ``fastdds_profile.xml`` (1 ms writer heartbeat, so
+  acknowledgements arrive within milliseconds; see that file) unless
+  ``FASTRTPS_DEFAULT_PROFILES_FILE`` / ``FASTDDS_DEFAULT_PROFILES_FILE`` is set
+  or a ``DEFAULT_FASTRTPS_PROFILES.xml`` in the working directory would be used.
 
 It never sets ``ROS_DOMAIN_ID`` or ``ROS_LOG_DIR``.
 """
@@ -24,12 +28,16 @@ from __future__ import annotations
 import importlib.util
 import os
 import sys
+from pathlib import Path
 
 DISCOVERY_VAR = "ROS_AUTOMATIC_DISCOVERY_RANGE"
 DEFAULT_DISCOVERY = "LOCALHOST"
 WHEEL_RMW = "rmw_fastrtps_cpp"
+PROFILE_VARS = ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE")
+PROFILE_FILE = Path(__file__).with_name("fastdds_profile.xml")
 
-__all__ = ["prepare", "check_rmw", "default_discovery", "ament_prefix", "is_wheel_install"]
+__all__ = ["prepare", "check_rmw", "default_discovery", "ament_prefix", "is_wheel_install",
+           "fastdds_profile", "discovery_description"]
 
 
 def is_wheel_install() -> bool:
@@ -85,6 +93,32 @@ def ament_prefix(environ=os.environ, prefix: str | None = None) -> bool:
     return True
 
 
+def fastdds_profile(environ=os.environ, cwd: str | None = None) -> bool:
+    """Use the rollnoise Fast DDS profile unless the user has one. Returns True if set."""
+    if any(environ.get(v, "").strip() for v in PROFILE_VARS):
+        return False
+    if os.path.exists(os.path.join(cwd or os.getcwd(), "DEFAULT_FASTRTPS_PROFILES.xml")):
+        return False
+    if not PROFILE_FILE.is_file():
+        return False
+    environ["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(PROFILE_FILE)
+    return True
+
+
+def discovery_description(environ=os.environ) -> str:
+    """One line: which discovery range and domain the ROS nodes use."""
+    rng = environ.get(DISCOVERY_VAR, "").strip()
+    if not rng and environ.get("ROS_LOCALHOST_ONLY", "").strip() == "1":
+        rng = "LOCALHOST (ROS_LOCALHOST_ONLY=1)"
+    text = f"{DISCOVERY_VAR}={rng or 'unset (SUBNET: multicast on the LAN)'}"
+    if rng == DEFAULT_DISCOVERY and environ.get("_ROLLNOISE_DISCOVERY_DEFAULTED") == "1":
+        text += " (rollnoise default; set the variable to SUBNET to open discovery to the LAN)"
+    peers = environ.get("ROS_STATIC_PEERS", "").strip()
+    if peers:
+        text += f", ROS_STATIC_PEERS={peers}"
+    return text + f", ROS_DOMAIN_ID={environ.get('ROS_DOMAIN_ID', '').strip() or '0 (default)'}"
+
+
 def prepare(prog: str = "rollnoise", *, ament: bool = True) -> None:
     """Run the guard; exits with code 2 (one line on stderr) on an unusable RMW.
 
@@ -95,6 +129,9 @@ def prepare(prog: str = "rollnoise", *, ament: bool = True) -> None:
     if err:
         print(f"{prog}: error: {err}", file=sys.stderr)
         raise SystemExit(2)
-    default_discovery()
+    if default_discovery():
+        # children (rollnoise up) inherit both; the marker lets the summary say who chose
+        os.environ["_ROLLNOISE_DISCOVERY_DEFAULTED"] = "1"
+    fastdds_profile()
     if ament:
         ament_prefix()

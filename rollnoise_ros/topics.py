@@ -1,23 +1,57 @@
-"""Topic names and QoS of the rollnoise ROS interface (documented in docs/ROS.md).
+"""Topic names, QoS and channel conventions of the rollnoise ROS interface (docs/ROS.md).
 
 Plain data: importing this module does not import rclpy. ``qos(...)`` builds the
 rclpy profiles (call it after :func:`rollnoise_ros.rosenv.prepare`).
+
+Sign convention (REP-103): the ROS-facing data uses z **up**. The core
+(rollnoise_core) counts vertical displacement, velocity and acceleration
+positive **downward**, so the simulator publishes ``sign * core value`` with the
+signs in :data:`CHANNELS`: -1 for rail and wheel acceleration (positive =
+upward), +1 for the contact force (the compressive force, positive = wheel and
+rail pressed together; it is >= 0, 0 during loss of contact). Power spectra do
+not depend on the sign, so the spectra of the published channels equal those
+of the core's channels.
 """
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 NAMESPACE = "/rollnoise"
 
+
+class ChannelSpec(NamedTuple):
+    """One published channel: a single-channel VibrationChunk topic."""
+
+    name: str  #: VibrationChunk.channel_names[0] and Spectrum.channel
+    topic: str
+    unit: str
+    core_channel: str  #: rollnoise_core.timedomain channel it comes from
+    sign: float  #: published value = sign * core value (REP-103, z up)
+    fd_channel: str  #: rollnoise_core.freqdomain channel of the FD prediction
+    quantity: str  #: rollnoise_core.spectra.REFERENCES key (dB reference)
+
+
+CHANNELS = (
+    ChannelSpec("contact_force", f"{NAMESPACE}/contact_force", "N", "contact_force", 1.0,
+                "force", "force"),
+    ChannelSpec("rail_accel", f"{NAMESPACE}/rail_accel", "m/s^2", "rail_acceleration", -1.0,
+                "rail_acceleration", "acceleration"),
+    ChannelSpec("wheel_accel", f"{NAMESPACE}/wheel_accel", "m/s^2", "wheel_acceleration", -1.0,
+                "wheel_acceleration", "acceleration"),
+)
+CHANNEL_BY_NAME = {c.name: c for c in CHANNELS}
+
 #: One VibrationChunk topic per simulated channel (single-channel chunks).
-CHANNEL_TOPICS = {
-    "contact_force": f"{NAMESPACE}/contact_force",  # [N]
-    "rail_accel": f"{NAMESPACE}/rail_accel",  # [m/s^2]
-    "wheel_accel": f"{NAMESPACE}/wheel_accel",  # [m/s^2]
-}
+CHANNEL_TOPICS = {c.name: c.topic for c in CHANNELS}
 SCENARIO_TOPIC = f"{NAMESPACE}/scenario"  # rollnoise_interfaces/msg/Scenario, latched
 SPECTRA_TOPIC = f"{NAMESPACE}/spectra"  # rollnoise_interfaces/msg/Spectrum
 DIAGNOSTICS_TOPIC = "/diagnostics"  # diagnostic_msgs/msg/DiagnosticArray
 CLOCK_TOPIC = "/clock"  # rosgraph_msgs/msg/Clock (optional sim time)
+
+#: Frame of the chunks (REP-103): origin at the wheel/rail contact point (moving
+#: with the wheel), x along the track in the direction of travel, y to the left, z up.
+DEFAULT_FRAME_ID = "rollnoise_contact"
 
 VIBRATION_CHUNK_TYPE = "rollnoise_interfaces/msg/VibrationChunk"
 SPECTRUM_TYPE = "rollnoise_interfaces/msg/Spectrum"
@@ -29,13 +63,18 @@ CHUNK_DEPTH = 50
 SPECTRA_DEPTH = 10
 DIAGNOSTICS_DEPTH = 10
 
-#: name -> (reliability, durability, depth). History is always KEEP_LAST.
+#: name -> (reliability, durability, history, depth).
 QOS = {
-    "chunk": ("reliable", "volatile", CHUNK_DEPTH),
-    "scenario": ("reliable", "transient_local", 1),
-    "spectra": ("reliable", "volatile", SPECTRA_DEPTH),
-    "diagnostics": ("reliable", "volatile", DIAGNOSTICS_DEPTH),
-    "clock": ("reliable", "volatile", 1),
+    "chunk": ("reliable", "volatile", "keep_last", CHUNK_DEPTH),
+    "scenario": ("reliable", "transient_local", "keep_last", 1),
+    "spectra": ("reliable", "volatile", "keep_last", SPECTRA_DEPTH),
+    "diagnostics": ("reliable", "volatile", "keep_last", DIAGNOSTICS_DEPTH),
+    "clock": ("reliable", "volatile", "keep_last", 1),
+    # Subscriptions of the consumers that must not lose chunks (record, spectra):
+    # KEEP_ALL, so a reader that falls behind holds the samples (up to the DDS
+    # resource limit) instead of overwriting them; with the simulator's flow
+    # control (pacing=max) this back-pressures the publisher instead of dropping.
+    "chunk_consumer": ("reliable", "volatile", "keep_all", CHUNK_DEPTH),
 }
 
 
@@ -43,9 +82,9 @@ def qos(kind: str):
     """The rclpy QoSProfile for ``kind`` in :data:`QOS` (``chunk``, ``scenario``, ...)."""
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-    rel, dur, depth = QOS[kind]
+    rel, dur, hist, depth = QOS[kind]
     return QoSProfile(
-        history=HistoryPolicy.KEEP_LAST,
+        history=HistoryPolicy.KEEP_ALL if hist == "keep_all" else HistoryPolicy.KEEP_LAST,
         depth=depth,
         reliability=ReliabilityPolicy.RELIABLE if rel == "reliable" else ReliabilityPolicy.BEST_EFFORT,
         durability=DurabilityPolicy.TRANSIENT_LOCAL if dur == "transient_local" else DurabilityPolicy.VOLATILE,
