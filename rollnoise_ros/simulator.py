@@ -1,0 +1,533 @@
+"""Simulator node: the rollnoise time-domain model streamed as a ROS 2 virtual sensor.
+
+    ros2 run rollnoise_ros simulator --ros-args -p case:=stiff-300
+    rollnoise simulator --ros-args -p case:=soft-200 -p pacing:=max -p duration_s:=10.0
+
+A thin adapter over :class:`rollnoise_core.timedomain.Simulator` (no physics here).
+Every chunk of ``chunk_size`` samples is published as three single-channel
+``rollnoise_interfaces/msg/VibrationChunk`` messages (topics and QoS in
+:mod:`rollnoise_ros.topics`, docs/ROS.md):
+
+* ``/rollnoise/contact_force`` [N]: compressive contact force, positive = pressing;
+* ``/rollnoise/rail_accel``, ``/rollnoise/wheel_accel`` [m/s^2]: vertical
+  acceleration of the rail head under the contact and of the wheel, **positive
+  upward** (REP-103, z up; the core counts downward, so the values are negated).
+
+``header.stamp`` = t0 + first_sample_index / sample_rate exactly (integer ns),
+with t0 the system time at which the stream started; ``header.frame_id`` =
+``frame_id``. The latched ``/rollnoise/scenario`` (RELIABLE, TRANSIENT_LOCAL,
+depth 1) is published when the stream starts and again at every change, with
+``valid_from_sample_index`` = the first sample computed with it and
+``parameters_json`` = ``Scenario.to_dict()``. Optional ``/clock`` (sim time =
+time of the chunk's first sample, one message per chunk) and
+``/diagnostics`` at 1 Hz.
+
+Pacing: ``realtime`` publishes chunk k when its last sample is due
+(t_start + (k+1) * chunk_size / sample_rate); ``factor`` does the same
+``rate_factor`` times faster; ``max`` runs as fast as the slowest matched
+subscriber takes the chunks: every ``ack_every`` chunks the node waits until
+every reliable subscriber has acknowledged them (flow control, so a recorder
+is never outrun). A paced chunk published more than ``late_after_s`` after
+its due time is *late* (a deadline miss); the schedule is absolute, so a late
+stream catches up without drift.
+
+Runtime changes (``ros2 param set /rollnoise_simulator speed_kmh 250.0``):
+``speed_kmh``, ``pad_stiffness_npm`` and ``roughness_offset_db`` are validated
+at once (an invalid value is rejected with its reason and the stream goes on);
+an accepted change is prepared (rail table built or loaded) in a worker
+thread while the old scenario keeps streaming, then applied between two
+chunks with no gap in ``first_sample_index``.
+"""
+
+from rollnoise_ros import rosenv
+
+rosenv.prepare("simulator")  # before rclpy is imported
+
+import collections  # noqa: E402
+import copy  # noqa: E402
+import json  # noqa: E402
+import math  # noqa: E402
+import threading  # noqa: E402
+import time  # noqa: E402
+
+import numpy as np  # noqa: E402
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue  # noqa: E402
+from rcl_interfaces.msg import SetParametersResult  # noqa: E402
+from rclpy.duration import Duration  # noqa: E402
+from rclpy.node import Node  # noqa: E402
+from rclpy.parameter import Parameter  # noqa: E402
+from rosgraph_msgs.msg import Clock  # noqa: E402
+
+from rollnoise_core.scenario import from_parameters  # noqa: E402
+from rollnoise_core.timedomain import Simulator  # noqa: E402
+from rollnoise_interfaces.msg import Scenario as ScenarioMsg  # noqa: E402
+from rollnoise_interfaces.msg import VibrationChunk  # noqa: E402
+from rollnoise_ros import nodeutil  # noqa: E402
+from rollnoise_ros import topics as T  # noqa: E402
+from rollnoise_ros.convert import chunk_to_msg, ns_to_stamp, sample_time_ns  # noqa: E402
+from rollnoise_ros.params import Param, ParamError, check_value, declare  # noqa: E402
+
+PROG = "simulator"
+PACINGS = ("realtime", "factor", "max")
+RUNTIME_PARAMS = ("speed_kmh", "pad_stiffness_npm", "roughness_offset_db")
+FINAL_ACK_TIMEOUT_S = 5.0  # end of duration_s: subscribers get everything
+STOPPED_ACK_TIMEOUT_S = 1.0  # stopped by SIGINT/SIGTERM
+LATENESS_WINDOW = 100_000  # chunks kept for the lateness percentiles
+
+
+class _View:
+    """Chunk-like view of one published channel (REP-103 sign applied)."""
+
+    __slots__ = ("first_sample_index", "fs_hz", "names", "units", "data")
+
+    def __init__(self, first, fs, name, unit, data):
+        self.first_sample_index, self.fs_hz = first, fs
+        self.names, self.units, self.data = (name,), (unit,), data
+
+
+def scenario_from(values: dict):
+    """rollnoise_core Scenario of the node parameters (0 = the case's value)."""
+    return from_parameters(
+        case_name=values["case"],
+        speed_kmh=values["speed_kmh"] or None,
+        pad_stiffness_npm=values["pad_stiffness_npm"] or None,
+        roughness_offset_db=values["roughness_offset_db"],
+    )
+
+
+class SimulatorNode(Node):
+    PARAMS = [
+        Param("case", "stiff-300", "Paper case <soft|stiff>-<speed km/h> the scenario is based on "
+              "(soft pads 100 MN/m, stiff 1000 MN/m), e.g. stiff-300"),
+        Param("speed_kmh", 0.0, "Train speed; 0 = the case's speed; changeable at run time",
+              lo=0.0, hi=540.0, unit="km/h", read_only=False),
+        Param("pad_stiffness_npm", 0.0, "Rail pad stiffness; 0 = the case's; changeable at run time",
+              lo=0.0, hi=1e11, unit="N/m", read_only=False),
+        Param("roughness_offset_db", -10.0, "Rail roughness relative to the ISO 3095 limit "
+              "(the paper: -10 dB); changeable at run time", lo=-60.0, hi=40.0, unit="dB",
+              read_only=False),
+        Param("seed", 0, "Seed of the random roughness realisation", lo=0, hi=2**63 - 1),
+        Param("sample_rate", 25600.0, "Sampling rate of the stream", lo=4000.0, hi=409600.0,
+              unit="Hz"),
+        Param("chunk_size", 1024, "Samples per published chunk", lo=16, hi=65536, unit="samples"),
+        Param("pacing", "realtime", "realtime: a chunk is published when its last sample is due; "
+              "factor: rate_factor times real time; max: as fast as the slowest matched "
+              "subscriber acknowledges (flow control)", choices=PACINGS),
+        Param("rate_factor", 1.0, "Speed-up over real time for pacing factor", lo=0.01, hi=1000.0),
+        Param("duration_s", 0.0, "Simulated time to stream, rounded up to whole chunks; "
+              "0 = until stopped", lo=0.0, hi=1e9, unit="s"),
+        Param("publish_clock", False, "Publish /clock (sim time = time of each chunk's first sample)"),
+        Param("frame_id", T.DEFAULT_FRAME_ID, "header.frame_id of the chunks (REP-103: x along the "
+              "track, z up, origin at the contact point)"),
+        Param("late_after_s", 0.01, "A paced chunk published more than this after its due time "
+              "counts as late (deadline miss)", lo=0.0, hi=60.0, unit="s"),
+        Param("ack_every", 32, "pacing max: wait for the acknowledgements of every subscriber "
+              f"after this many chunks (< the publisher depth {T.CHUNK_DEPTH})", lo=1,
+              hi=T.CHUNK_DEPTH - 1, unit="chunks"),
+        Param("ack_timeout", 2.0, "pacing max: give up waiting for acknowledgements after this "
+              "long (counted as a flow-control timeout)", lo=0.01, hi=600.0, unit="s"),
+        Param("wait_for_subscribers", 0, "Before streaming, wait until every chunk topic has this "
+              "many matched subscriptions", lo=0, hi=1000),
+        Param("wait_timeout", 30.0, "Start anyway after waiting this long for subscribers",
+              lo=0.0, hi=3600.0, unit="s"),
+        Param("summary_json", "", "Write a JSON summary of the run to this file at the end "
+              "(empty = none)"),
+    ]
+
+    def __init__(self, node_name: str = "rollnoise_simulator", **node_kwargs):
+        super().__init__(node_name, **node_kwargs)
+        self.done = False
+        self.exit_code = 0
+        try:
+            self.p = declare(self, self.PARAMS)
+            self._setup()
+        except Exception:
+            self.destroy_node()
+            raise
+
+    # ------------------------------------------------------------------ set-up
+    def _setup(self):
+        p = self.p
+        self._specs = {s.name: s for s in self.PARAMS}
+        self._values = {k: p[k] for k in ("case",) + RUNTIME_PARAMS}
+        try:
+            self.scenario = scenario_from(self._values)
+        except ValueError as exc:
+            raise nodeutil.UsageError(str(exc)) from None
+        self.fs = p["sample_rate"]
+        self.n = p["chunk_size"]
+        self.factor = {"realtime": 1.0, "factor": p["rate_factor"], "max": math.inf}[p["pacing"]]
+        self.n_chunks_total = (math.ceil(p["duration_s"] * self.fs / self.n - 1e-9)
+                               if p["duration_s"] > 0 else None)
+        log = self.get_logger()
+        log.info(f"{self.scenario.name}: loading the rail table (a cold build takes about a second; "
+                 "cached on disk)")
+        t = time.monotonic()
+        try:
+            self.sim = Simulator(self.scenario, fs_hz=self.fs, seed=p["seed"])
+        except ValueError as exc:
+            msg = str(exc)
+            if msg.startswith("fs_hz"):
+                msg = "sample_rate" + msg[len("fs_hz"):]
+            raise nodeutil.UsageError(msg) from None
+        # The first step of a process compiles (or loads) the numba kernels, which can take
+        # seconds: do it on a throwaway copy, so the paced stream starts warm.
+        copy.deepcopy(self.sim).step(self.n)
+        self.setup_s = time.monotonic() - t
+        st = self.sim.stats
+        self.table_s, self.table_from_cache = st["table_seconds"], st["table_from_cache"]
+        log.info(f"rail table ready in {self.setup_s:.2f} s ({'cache' if self.table_from_cache else 'built'})")
+
+        self.pubs = [self.create_publisher(VibrationChunk, c.topic, T.qos("chunk")) for c in T.CHANNELS]
+        self._msgs = [VibrationChunk() for _ in T.CHANNELS]
+        self.scen_pub = self.create_publisher(ScenarioMsg, T.SCENARIO_TOPIC, T.qos("scenario"))
+        self.diag_pub = self.create_publisher(DiagnosticArray, T.DIAGNOSTICS_TOPIC, T.qos("diagnostics"))
+        self.clock_pub = (self.create_publisher(Clock, T.CLOCK_TOPIC, T.qos("clock"))
+                          if p["publish_clock"] else None)
+
+        # state shared by the stream thread, the prepare worker and the executor thread
+        self._lock = threading.Lock()
+        self._stop = threading.Event()
+        self._wake = threading.Event()
+        self._requested = None  # latest accepted scenario not yet prepared
+        self._ready = None  # prepared, to be applied at the next chunk boundary
+        self.t0_ns = None
+        self.t_start = None
+        self.chunks = 0
+        self.late = 0
+        self.lateness = collections.deque(maxlen=LATENESS_WINDOW)
+        self.max_lateness = 0.0
+        self.flow_waits = 0
+        self.flow_timeouts = 0
+        self.changes = []  # (valid_from, scenario name, speed, pad, offset, prepare s)
+        self.prepare_s = None
+        self.prepare_errors = 0
+        self.error = None
+        self.valid_from = 0
+        self._diag_last = (time.monotonic(), 0, 0)
+        self.busy = {"step_s": 0.0, "publish_s": 0.0, "flow_wait_s": 0.0}  # stream thread time
+
+        self.add_pre_set_parameters_callback(self._coerce)
+        self.add_on_set_parameters_callback(self._on_set)
+        self.create_timer(1.0, self._publish_diagnostics)
+        self._worker = threading.Thread(target=self._prepare_loop, name="prepare", daemon=True)
+        self._worker.start()
+        self._thread = threading.Thread(target=self._stream, name="stream", daemon=True)
+        self._thread.start()
+
+    # ------------------------------------------------------------------ parameters
+    def _coerce(self, params):
+        """`ros2 param set ... speed_kmh 250` sends an integer: accept it as a double."""
+        out = []
+        for prm in params:
+            spec = self._specs.get(prm.name)
+            if spec is not None and spec.type is float and prm.type_ == Parameter.Type.INTEGER:
+                prm = Parameter(prm.name, Parameter.Type.DOUBLE, float(prm.value))
+            out.append(prm)
+        return out
+
+    def _on_set(self, params) -> SetParametersResult:
+        changes = {}
+        for prm in params:
+            if prm.name not in RUNTIME_PARAMS:
+                continue  # read-only ones are refused by rclpy; use_sim_time etc. are rclpy's
+            try:
+                changes[prm.name] = check_value(self._specs[prm.name], prm.value)
+            except ParamError as exc:
+                return SetParametersResult(successful=False, reason=str(exc))
+        if not changes:
+            return SetParametersResult(successful=True)
+        values = {**self._values, **changes}
+        try:
+            new = scenario_from(values)
+            self.sim.check(new)
+        except ValueError as exc:
+            what = ", ".join(f"{k} = {v!r}" for k, v in changes.items())
+            reason = f"{what} rejected: {exc}"
+            self.get_logger().warning(reason)
+            return SetParametersResult(successful=False, reason=reason)
+        with self._lock:
+            self._values = values
+            self._requested = new
+        self._wake.set()
+        self.get_logger().info(f"accepted {changes}; preparing the new scenario")
+        return SetParametersResult(successful=True)
+
+    def _prepare_loop(self):
+        while True:
+            self._wake.wait()
+            self._wake.clear()
+            if self._stop.is_set():
+                return
+            with self._lock:
+                s = self._requested
+            if s is None:
+                continue
+            t = time.monotonic()
+            try:
+                self.sim.prepare(s)
+            except Exception as exc:  # validated before, so unexpected
+                self.prepare_errors += 1
+                self.get_logger().error(f"cannot prepare the new scenario: {exc}")
+                with self._lock:
+                    if self._requested is s:
+                        self._requested = None
+                continue
+            with self._lock:
+                self.prepare_s = time.monotonic() - t
+                if self._requested is s:
+                    self._requested = None
+                    self._ready = s
+
+    def _apply_pending(self):
+        with self._lock:
+            s, self._ready = self._ready, None
+        if s is None:
+            return
+        self.valid_from = self.sim.set_scenario(s)
+        self.scenario = s
+        self.changes.append({"valid_from_sample_index": self.valid_from, "speed_mps": s.speed_mps,
+                             "pad_stiffness_npm": s.track.pad.stiffness_npm,
+                             "roughness_offset_db": s.roughness_offset_db,
+                             "prepare_s": self.prepare_s})
+        self._publish_scenario(s, self.valid_from)
+        self.get_logger().info(
+            f"scenario changed from sample {self.valid_from}: {s.speed_kmh:g} km/h, pad "
+            f"{s.track.pad.stiffness_npm:g} N/m, roughness {s.roughness_offset_db:g} dB")
+
+    # ------------------------------------------------------------------ stream
+    def _publish_scenario(self, s, valid_from: int):
+        m = ScenarioMsg()
+        ns_to_stamp(sample_time_ns(self.t0_ns, valid_from, self.fs), m.header.stamp)
+        m.header.frame_id = self.p["frame_id"]
+        m.case_name = self._values["case"]
+        m.speed_mps = float(s.speed_mps)
+        m.pad_stiffness_npm = float(s.track.pad.stiffness_npm)
+        m.roughness_offset_db = float(s.roughness_offset_db)
+        m.seed = int(self.p["seed"])
+        m.sample_rate = float(self.fs)
+        m.valid_from_sample_index = int(valid_from)
+        m.parameters_json = json.dumps(s.to_dict(), sort_keys=True)
+        self.scen_pub.publish(m)
+
+    def _wait_subscribers(self):
+        want = self.p["wait_for_subscribers"]
+        if want <= 0:
+            return
+        deadline = time.monotonic() + self.p["wait_timeout"]
+        while not self._stop.is_set():
+            if all(pub.get_subscription_count() >= want for pub in self.pubs):
+                return
+            if time.monotonic() > deadline:
+                self.get_logger().warning(f"not every chunk topic has {want} subscriber(s) after "
+                                          f"{self.p['wait_timeout']:g} s; starting anyway")
+                return
+            self._stop.wait(0.02)
+
+    def _publish_chunk(self, chunk):
+        first = chunk.first_sample_index
+        stamp = sample_time_ns(self.t0_ns, first, self.fs)
+        if self.clock_pub is not None:
+            c = Clock()
+            ns_to_stamp(stamp, c.clock)
+            self.clock_pub.publish(c)
+        frame = self.p["frame_id"]
+        for spec, pub, msg in zip(T.CHANNELS, self.pubs, self._msgs):
+            row = chunk[spec.core_channel]
+            data = row if spec.sign == 1.0 else -row
+            chunk_to_msg(_View(first, self.fs, spec.name, spec.unit, data[np.newaxis, :]), stamp,
+                         frame_id=frame, msg=msg)
+            pub.publish(msg)
+
+    def _flow_control(self):
+        self.flow_waits += 1
+        timeout = Duration(seconds=self.p["ack_timeout"])
+        for pub in self.pubs:
+            if not pub.wait_for_all_acked(timeout):
+                self.flow_timeouts += 1
+                self.get_logger().warning(
+                    f"flow control: {pub.topic_name} not acknowledged within "
+                    f"{self.p['ack_timeout']:g} s; a subscriber may lose chunks", throttle_duration_sec=5.0)
+
+    def _stream(self):
+        try:
+            self._wait_subscribers()
+            if self._stop.is_set():
+                return
+            self.t0_ns = time.time_ns()
+            self.t_start = time.monotonic()
+            self._publish_scenario(self.scenario, 0)
+            self.get_logger().info(
+                f"streaming {self.scenario.name} at {self.fs:g} Hz in chunks of {self.n}, pacing "
+                f"{self.p['pacing']}" + (f" x{self.factor:g}" if self.p["pacing"] == "factor" else "")
+                + (f", {self.n_chunks_total} chunks" if self.n_chunks_total else ""))
+            period = self.n / self.fs
+            paced = math.isfinite(self.factor)
+            late_after = self.p["late_after_s"]
+            ack_every = self.p["ack_every"]
+            k = 0
+            clock = time.perf_counter
+            while not self._stop.is_set() and (self.n_chunks_total is None or k < self.n_chunks_total):
+                t_a = clock()
+                chunk = self.sim.step(self.n)
+                self.busy["step_s"] += clock() - t_a
+                if paced:
+                    due = self.t_start + (k + 1) * period / self.factor
+                    delay = due - time.monotonic()
+                    if delay > 0 and self._stop.wait(delay):
+                        break
+                    lateness = time.monotonic() - due
+                t_a = clock()
+                self._publish_chunk(chunk)
+                self.busy["publish_s"] += clock() - t_a
+                k += 1
+                self.chunks = k
+                if paced:
+                    self.lateness.append(lateness)
+                    self.max_lateness = max(self.max_lateness, lateness)
+                    if lateness > late_after:
+                        self.late += 1
+                elif k % ack_every == 0:
+                    t_a = clock()
+                    self._flow_control()
+                    self.busy["flow_wait_s"] += clock() - t_a
+                self._apply_pending()
+            self.t_end = time.monotonic()
+            # let reliable subscribers receive everything before the node goes away (briefly
+            # when stopped by a signal: a dead subscriber never acknowledges)
+            budget = STOPPED_ACK_TIMEOUT_S if self._stop.is_set() else FINAL_ACK_TIMEOUT_S
+            deadline = time.monotonic() + budget
+            for pub in self.pubs + [self.scen_pub]:
+                left = deadline - time.monotonic()
+                if left <= 0 or not pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9))):
+                    self.get_logger().warning(
+                        f"not every subscriber acknowledged the last chunks within {budget:g} s")
+                    break
+        except Exception as exc:  # report, don't hang the node
+            self.error = f"{type(exc).__name__}: {exc}"
+            self.exit_code = 1
+        finally:
+            self.done = True
+
+    # ------------------------------------------------------------------ reporting
+    def request_stop(self):
+        self._stop.set()
+        self._wake.set()
+
+    def stats(self) -> dict:
+        samples = self.chunks * self.n
+        end = getattr(self, "t_end", None) or time.monotonic()
+        wall = (end - self.t_start) if self.t_start is not None else 0.0
+        lat = np.array(self.lateness) if self.lateness else np.zeros(0)
+        st = self.sim.stats
+        return {
+            "case": self._values["case"],
+            "scenario": self.scenario.name,
+            "speed_kmh": self.scenario.speed_kmh,
+            "pad_stiffness_npm": self.scenario.track.pad.stiffness_npm,
+            "roughness_offset_db": self.scenario.roughness_offset_db,
+            "seed": self.p["seed"],
+            "sample_rate": self.fs,
+            "chunk_size": self.n,
+            "pacing": self.p["pacing"],
+            "rate_factor": self.factor if math.isfinite(self.factor) else None,
+            "chunks_per_topic": self.chunks,
+            "messages": self.chunks * len(self.pubs) + 1 + len(self.changes),
+            "samples": samples,
+            "simulated_s": samples / self.fs,
+            "wall_s": wall,
+            "real_time_factor": (samples / self.fs / wall) if wall > 0 else None,
+            "late_chunks": self.late,
+            "late_fraction": (self.late / self.chunks) if self.chunks and self.lateness else None,
+            "late_after_s": self.p["late_after_s"],
+            "lateness_p50_ms": float(np.percentile(lat, 50) * 1e3) if lat.size else None,
+            "lateness_p99_ms": float(np.percentile(lat, 99) * 1e3) if lat.size else None,
+            "lateness_max_ms": self.max_lateness * 1e3 if lat.size else None,
+            "flow_control_waits": self.flow_waits,
+            "flow_control_timeouts": self.flow_timeouts,
+            "stream_time_s": dict(self.busy),
+            "lost_contact_samples": int(st["lost_contact_samples"]),
+            "setup_s": self.setup_s,
+            "table_build_s": self.table_s,
+            "table_from_cache": bool(self.table_from_cache),
+            "scenario_changes": self.changes,
+            "prepare_errors": self.prepare_errors,
+            "t0_ns": self.t0_ns,
+            "error": self.error,
+        }
+
+    def _publish_diagnostics(self):
+        now = time.monotonic()
+        t_prev, chunks_prev, late_prev = self._diag_last
+        self._diag_last = (now, self.chunks, self.late)
+        s = self.stats()
+        window_rtf = (self.chunks - chunks_prev) * self.n / self.fs / (now - t_prev) if now > t_prev else 0.0
+        st = DiagnosticStatus()
+        st.name = "rollnoise simulator"
+        st.hardware_id = self.get_fully_qualified_name()
+        new_late = self.late - late_prev
+        if self.error or self.prepare_errors:
+            st.level, st.message = DiagnosticStatus.ERROR, self.error or "a scenario change failed"
+        elif new_late or self.flow_timeouts:
+            st.level = DiagnosticStatus.WARN
+            st.message = f"{new_late} late chunk(s) in the last second" if new_late else "flow-control timeouts"
+        elif self.t_start is None:
+            st.level, st.message = DiagnosticStatus.OK, "waiting for subscribers"
+        else:
+            st.level, st.message = DiagnosticStatus.OK, f"streaming at {window_rtf:.2f}x real time"
+        values = {
+            "real_time_factor": window_rtf,
+            "real_time_factor_total": s["real_time_factor"],
+            "pacing": s["pacing"],
+            "chunks_published": s["chunks_per_topic"],
+            "samples_published": s["samples"],
+            "simulated_s": s["simulated_s"],
+            "deadline_misses": s["late_chunks"],
+            "late_fraction": s["late_fraction"],
+            "lateness_max_ms": s["lateness_max_ms"],
+            "late_after_s": s["late_after_s"],
+            "lost_contact_samples": s["lost_contact_samples"],
+            "table_build_s": s["table_build_s"],
+            "table_from_cache": s["table_from_cache"],
+            "last_change_prepare_s": self.prepare_s,
+            "scenario_changes": len(self.changes),
+            "valid_from_sample_index": self.valid_from,
+            "flow_control_waits": s["flow_control_waits"],
+            "flow_control_timeouts": s["flow_control_timeouts"],
+            "speed_kmh": s["speed_kmh"],
+            "pad_stiffness_npm": s["pad_stiffness_npm"],
+            "roughness_offset_db": s["roughness_offset_db"],
+        }
+        st.values = [KeyValue(key=k, value="" if v is None else (f"{v:.6g}" if isinstance(v, float) else str(v)))
+                     for k, v in values.items()]
+        arr = DiagnosticArray()
+        arr.header.stamp = self.get_clock().now().to_msg()
+        arr.status = [st]
+        self.diag_pub.publish(arr)
+
+    def finish(self):
+        self.request_stop()
+        self._thread.join(FINAL_ACK_TIMEOUT_S * 2 + 5)
+        self._worker.join(5)
+        s = self.stats()
+        if self.p["summary_json"]:
+            nodeutil.write_json_atomic(self.p["summary_json"], s)
+        if self.error:
+            import sys
+
+            print(f"{PROG}: error: {self.error}", file=sys.stderr, flush=True)
+        rtf = f"{s['real_time_factor']:.2f}x real time" if s["real_time_factor"] else "not started"
+        late = (f"; late chunks {s['late_chunks']} ({100 * s['late_fraction']:.2f} %)"
+                if s["late_fraction"] is not None else "")
+        print(f"{PROG}: published {s['chunks_per_topic']} chunks per topic ({s['samples']} samples, "
+              f"{s['simulated_s']:.3f} s simulated) in {s['wall_s']:.3f} s: {rtf}{late}; "
+              f"lost-contact samples {s['lost_contact_samples']}; scenario changes "
+              f"{len(s['scenario_changes'])}", flush=True)
+
+
+def main(argv=None) -> int:
+    return nodeutil.run(PROG, SimulatorNode, argv)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
