@@ -1,0 +1,216 @@
+"""Book-keeping of the spectra node: which samples go into which running average.
+
+No ROS and no signal processing here: the PSD estimate is
+:class:`rollnoise_core.spectra.RunningWelch`; this module only decides what to
+feed it, so that an average never mixes
+
+* samples of two scenarios: a scenario is valid from its
+  ``valid_from_sample_index`` on (an *epoch*); at an epoch boundary the
+  average restarts with the first sample of the new epoch;
+* samples on both sides of a gap: a chunk whose ``first_sample_index`` is not
+  the previous chunk's end (missing, repeated or reordered chunks, a replay
+  loop, a restarted simulator) restarts the average and is counted.
+
+The scenario message and the chunks travel on different topics, so a chunk
+holding samples of a new epoch may arrive before its scenario message. Each
+channel therefore keeps its most recent samples (``history_samples``) and,
+when a scenario turns out to start at samples already averaged, restarts
+with the retained samples from ``valid_from_sample_index`` on. Samples before
+the first known scenario are averaged as an "unknown" epoch and dropped when
+a scenario says they belonged to something else.
+"""
+
+from __future__ import annotations
+
+import collections
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from rollnoise_core.spectra import RunningWelch
+
+__all__ = ["ChannelAverager", "SpectraBook", "UNKNOWN"]
+
+UNKNOWN = None  # epoch of samples that arrived before any scenario
+_UNSET = object()
+
+
+@dataclass
+class ChannelAverager:
+    """Running Welch PSD of one channel, restarted at gaps and epoch boundaries."""
+
+    fs_hz: float
+    nperseg: int = 4096
+    overlap: float = 0.5
+    averaging: str = "block"
+    tau_segments: float = 16.0
+    history_samples: int = 0
+    welch: RunningWelch = field(init=False)
+    epoch: Any = field(init=False, default=_UNSET)  # valid_from of the averaged epoch
+    next_index: int | None = field(init=False, default=None)
+    gaps: int = field(init=False, default=0)
+    restarts: int = field(init=False, default=0)  # epoch changes that restarted the average
+    last_gap: tuple[int, int] | None = field(init=False, default=None)  # (expected, got)
+
+    def __post_init__(self):
+        self.welch = RunningWelch(self.fs_hz, nperseg=self.nperseg, overlap=self.overlap,
+                                  averaging=self.averaging, tau_segments=self.tau_segments)
+        if self.history_samples <= 0:  # default: 1 s of samples (message delays are far shorter)
+            self.history_samples = max(2 * self.nperseg, int(self.fs_hz))
+        self._hist: collections.deque[tuple[int, np.ndarray]] = collections.deque()
+        self._hist_n = 0
+
+    # -------------------------------------------------------------- feeding
+    def push(self, first: int, x, epochs: list[int]) -> bool:
+        """Add one chunk (samples ``first`` ...). ``epochs``: ascending valid_from indices
+        of the known scenarios. Returns True if the chunk came after a gap."""
+        x = np.asarray(x, dtype=float)
+        gap = self.next_index is not None and first != self.next_index
+        if gap:
+            self.gaps += 1
+            self.last_gap = (self.next_index, first)
+            self.reset_stream()
+        self.next_index = first + x.size
+        self._remember(first, x)
+        self._feed(first, x, epochs)
+        return gap
+
+    def new_epoch(self, valid_from: int, epochs: list[int]) -> None:
+        """A scenario valid from ``valid_from`` became known (``epochs`` already holds it)."""
+        if self.next_index is None or self.next_index <= valid_from:
+            return  # nothing averaged at or after valid_from yet: push() splits later chunks
+        # Samples >= valid_from were averaged under the previous epoch: start again with the
+        # retained samples of the new epoch.
+        self._restart(_UNSET)
+        self.restarts += 1
+        for first, x in list(self._hist):
+            end = first + x.size
+            if end <= valid_from:
+                continue
+            lo = max(valid_from - first, 0)
+            self._feed(first + lo, x[lo:], epochs)
+
+    def _feed(self, first: int, x: np.ndarray, epochs: list[int]) -> None:
+        for e, a, xs in _split(first, x, epochs):
+            if self.epoch is _UNSET:
+                self.epoch = e
+            elif e != self.epoch:
+                if self.epoch is not UNKNOWN and e is not UNKNOWN and e < self.epoch:
+                    continue  # samples of an older epoch: never mixed into the newer one
+                self._restart(e)
+                self.restarts += 1
+            self.welch.push(a, xs)
+
+    def _restart(self, epoch) -> None:
+        self.welch.reset()
+        self.epoch = epoch
+
+    def reset_stream(self) -> None:
+        """Forget the average, the retained samples and the expected next index."""
+        self._restart(_UNSET)
+        self.next_index = None
+        self._hist.clear()
+        self._hist_n = 0
+
+    def _remember(self, first: int, x: np.ndarray) -> None:
+        self._hist.append((first, x))
+        self._hist_n += x.size
+        while self._hist and self._hist_n - self._hist[0][1].size >= self.history_samples:
+            self._hist_n -= self._hist.popleft()[1].size
+
+    # -------------------------------------------------------------- results
+    @property
+    def freqs(self) -> np.ndarray:
+        return self.welch.freqs
+
+    def psd(self) -> np.ndarray | None:
+        return self.welch.psd()
+
+    @property
+    def count(self) -> int:
+        return self.welch.count
+
+    @property
+    def first_index(self) -> int | None:
+        return self.welch.first_index
+
+    @property
+    def last_index(self) -> int | None:
+        return self.welch.last_index
+
+    @property
+    def averaged_epoch(self):
+        """valid_from of the epoch of the current average (UNKNOWN if none is known)."""
+        return None if self.epoch is _UNSET else self.epoch
+
+
+def _split(first: int, x: np.ndarray, epochs: list[int]):
+    """Pieces (epoch, first index, samples) of x at the epoch boundaries."""
+    end = first + x.size
+    # epoch of the first sample: the last valid_from <= first
+    i = int(np.searchsorted(epochs, first, side="right")) - 1
+    cur = epochs[i] if i >= 0 else UNKNOWN
+    a = first
+    for v in epochs[i + 1:]:
+        if v >= end:
+            break
+        if v > a:
+            yield cur, a, x[a - first: v - first]
+        a, cur = v, v
+    yield cur, a, x[a - first:]
+
+
+class SpectraBook:
+    """The channels of one stream and its scenario epochs."""
+
+    def __init__(self, **averager_kw):
+        self.kw = averager_kw
+        self.epochs: list[int] = []
+        self.scenarios: dict[int, Any] = {}
+        self._keys: dict[int, str] = {}
+        self.channels: dict[str, ChannelAverager] = {}
+        self.stream_restarts = 0
+
+    def add_scenario(self, valid_from: int, key: str, payload: Any) -> str:
+        """Register a scenario (``key`` identifies it, e.g. its JSON). Returns ``new``,
+        ``duplicate`` or ``restart`` (an earlier valid_from: the stream started again)."""
+        valid_from = int(valid_from)
+        if self.epochs:
+            last = self.epochs[-1]
+            if valid_from == last and self._keys[last] == key:
+                return "duplicate"
+            if valid_from <= last:
+                self.stream_restarts += 1
+                self.epochs, self.scenarios, self._keys = [], {}, {}
+                for ch in self.channels.values():
+                    ch.reset_stream()
+                self._register(valid_from, key, payload)
+                return "restart"
+        self._register(valid_from, key, payload)
+        for ch in self.channels.values():
+            ch.new_epoch(valid_from, self.epochs)
+        return "new"
+
+    def _register(self, v, key, payload):
+        self.epochs.append(v)
+        self.scenarios[v] = payload
+        self._keys[v] = key
+
+    def add_chunk(self, channel: str, first: int, fs_hz: float, x) -> bool:
+        """Feed one channel's samples; returns True after a gap."""
+        ch = self.channels.get(channel)
+        if ch is None or ch.fs_hz != fs_hz:
+            ch = self.channels[channel] = ChannelAverager(fs_hz, **self.kw)
+        return ch.push(int(first), x, self.epochs)
+
+    @property
+    def gaps(self) -> int:
+        return sum(ch.gaps for ch in self.channels.values())
+
+    def latest(self):
+        """(valid_from, payload) of the newest scenario, or (None, None)."""
+        if not self.epochs:
+            return None, None
+        v = self.epochs[-1]
+        return v, self.scenarios[v]
