@@ -7,7 +7,9 @@ imported) sets, for the pytest process and so for every child process:
 * a private ROS_DOMAIN_ID for this test run (derived from the pid, 1..101
   without commonly used ids; override with ROLLNOISE_TEST_DOMAIN_ID),
 * ROS_LOG_DIR in a temporary directory (removed at exit),
-* no RMW_IMPLEMENTATION / ROS_LOCALHOST_ONLY / ROS_STATIC_PEERS,
+* no RMW_IMPLEMENTATION / ROS_LOCALHOST_ONLY / ROS_STATIC_PEERS / Fast DDS profile,
+* ROLLNOISE_CACHE (rail tables) in a temporary directory shared by the session
+  (tests/conftest.py sets it; a fallback here),
 * this venv's bin/ first on PATH (the `ros2 run` wrappers use `/usr/bin/env python3`)
   and AMENT_PREFIX_PATH with this venv.
 """
@@ -50,7 +52,8 @@ def setup_env() -> dict:
     log_dir = tempfile.mkdtemp(prefix="rollnoise-roslog-")
     atexit.register(shutil.rmtree, log_dir, True)
     env["ROS_LOG_DIR"] = log_dir
-    for var in ("RMW_IMPLEMENTATION", "ROS_LOCALHOST_ONLY", "ROS_STATIC_PEERS"):
+    for var in ("RMW_IMPLEMENTATION", "ROS_LOCALHOST_ONLY", "ROS_STATIC_PEERS",
+                "FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE"):
         env.pop(var, None)
     bindir = str(Path(sys.executable).parent)
     env["PATH"] = bindir + os.pathsep + env.get("PATH", "")
@@ -58,6 +61,10 @@ def setup_env() -> dict:
     ament = [p for p in env.get("AMENT_PREFIX_PATH", "").split(os.pathsep) if p]
     if prefix not in ament:
         env["AMENT_PREFIX_PATH"] = os.pathsep.join([prefix] + ament)
+    if not env.get("ROLLNOISE_CACHE"):  # tests/conftest.py normally sets a session one
+        cache = tempfile.mkdtemp(prefix="rollnoise-test-cache-")
+        atexit.register(shutil.rmtree, cache, True)
+        env["ROLLNOISE_CACHE"] = cache
     env["PYTHONUNBUFFERED"] = "1"
     env["_ROLLNOISE_TEST_ENV"] = str(os.getpid())
     return dict(env)
@@ -287,3 +294,159 @@ def assert_chunks(msgs, seed, stream, n_chunks, channels, samples, get=lambda m:
         [np.asarray(get(m).data, dtype=np.float64).reshape(channels, samples) for m in msgs], axis=1
     )
     assert same_bits(data, expected_signal(seed, stream, n_chunks, channels, samples, first_chunk))
+
+
+# ----------------------------------------------------------------- rollnoise nodes
+def exe(name: str) -> Path:
+    """An installed node executable, found by the `ros2 run` rule."""
+    return ros2run_resolve("rollnoise_ros", name)
+
+
+def ros_value(v) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, float):
+        return repr(v)
+    if isinstance(v, (list, tuple)):
+        return "[" + ",".join(f"'{x}'" for x in v) + "]"
+    return str(v)
+
+
+def node_cmd(name: str, **params) -> list:
+    """``lib/rollnoise_ros/<name> --ros-args -p k:=v ...``"""
+    args = [exe(name)]
+    if params:
+        args.append("--ros-args")
+        for k, v in params.items():
+            args += ["-p", f"{k}:={ros_value(v)}"]
+    return args
+
+
+def direct_run(n_chunks: int, case="stiff-300", seed=0, fs=FS, chunk=1024, change_at=None,
+               change=None, **overrides):
+    """What the simulator node must publish: rollnoise_core run directly, REP-103 signs applied.
+
+    ``change_at`` (chunk index) and ``change`` (from_parameters kwargs) apply a runtime
+    change before that chunk, as the node does. Returns ({channel: samples}, valid_from).
+    """
+    from rollnoise_core.scenario import from_parameters
+    from rollnoise_core.timedomain import Simulator
+
+    from rollnoise_ros import topics as T
+
+    sim = Simulator(from_parameters(case, **overrides), fs_hz=fs, seed=seed)
+    rows = {c.name: [] for c in T.CHANNELS}
+    valid_from = None
+    for k in range(n_chunks):
+        if change_at is not None and k == change_at:
+            valid_from = sim.set_scenario(from_parameters(case, **{**overrides, **change}))
+        c = sim.step(chunk)
+        for spec in T.CHANNELS:
+            rows[spec.name].append(spec.sign * c[spec.core_channel])
+    return {k: np.concatenate(v) for k, v in rows.items()}, valid_from
+
+
+class RosNode:
+    """rclpy in the test process: ``with RosNode('name') as rn: rn.node ...; rn.spin_until(f)``."""
+
+    def __init__(self, name: str):
+        self.name = name
+
+    def __enter__(self):
+        import rclpy
+
+        rclpy.init()
+        self.node = rclpy.create_node(self.name)
+        return self
+
+    def spin_until(self, cond, timeout=30.0, what="condition"):
+        import rclpy
+
+        deadline = time.monotonic() + timeout
+        while not cond():
+            if time.monotonic() > deadline:
+                raise AssertionError(f"timed out after {timeout} s waiting for {what}")
+            rclpy.spin_once(self.node, timeout_sec=0.05)
+
+    def spin_for(self, seconds: float):
+        import rclpy
+
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            rclpy.spin_once(self.node, timeout_sec=0.05)
+
+    def call(self, client, request, timeout=30.0):
+        import rclpy
+
+        assert client.wait_for_service(timeout_sec=timeout), "service not available"
+        fut = client.call_async(request)
+        deadline = time.monotonic() + timeout
+        while not fut.done():
+            if time.monotonic() > deadline:
+                raise AssertionError("service call timed out")
+            rclpy.spin_once(self.node, timeout_sec=0.05)
+        return fut.result()
+
+    def __exit__(self, *exc):
+        import rclpy
+
+        self.node.destroy_node()
+        rclpy.try_shutdown()
+
+
+class ChunkCollector:
+    """Collects VibrationChunks per topic (numpy copies, indices, stamps) and Scenarios."""
+
+    def __init__(self, node, topics, scenario=True, qos_kind="chunk_consumer"):
+        from rollnoise_interfaces.msg import Scenario, VibrationChunk
+
+        from rollnoise_ros import topics as T
+        from rollnoise_ros.convert import msg_to_arrays
+
+        self.chunks = {t: [] for t in topics}
+        self.scenarios = []
+
+        def cb_for(t):
+            def cb(msg):
+                c = msg_to_arrays(msg)
+                self.chunks[t].append(c._replace(data=c.data.copy()))
+
+            return cb
+
+        self.subs = [node.create_subscription(VibrationChunk, t, cb_for(t), T.qos(qos_kind))
+                     for t in topics]
+        if scenario:
+            self.subs.append(node.create_subscription(Scenario, T.SCENARIO_TOPIC,
+                                                      self.scenarios.append, T.qos("scenario")))
+
+    def count(self, topic=None) -> int:
+        if topic:
+            return len(self.chunks[topic])
+        return min(len(v) for v in self.chunks.values())
+
+    def indices(self, topic) -> np.ndarray:
+        return np.array([c.first_sample_index for c in self.chunks[topic]], dtype=np.int64)
+
+    def signal(self, topic) -> np.ndarray:
+        return np.concatenate([c.data[0] for c in self.chunks[topic]])
+
+
+def assert_contiguous(indices, chunk=1024, first=0):
+    idx = np.asarray(indices, dtype=np.int64)
+    assert idx.size and idx[0] == first, idx[:5]
+    assert np.array_equal(np.diff(idx), np.full(idx.size - 1, chunk)), np.nonzero(np.diff(idx) != chunk)
+
+
+def bag_chunks(bag: Path):
+    """{topic: [VibrationChunk/Scenario]} of a bag, read with the project's reader + rclpy."""
+    from rclpy.serialization import deserialize_message
+
+    from rollnoise_ros.bag import open_bag
+    from rollnoise_ros.nodeutil import import_message_class
+
+    r = open_bag(bag)
+    out = {}
+    for m in r.messages():
+        cls = import_message_class(r.topics[m.topic].type)
+        out.setdefault(m.topic, []).append(deserialize_message(m.data, cls))
+    return out
