@@ -160,8 +160,6 @@ class SimulatorNode(Node):
         self.n_chunks_total = (math.ceil(p["duration_s"] * self.fs / self.n - 1e-9)
                                if p["duration_s"] > 0 else None)
         log = self.get_logger()
-        log.info(f"{self.scenario.name}: loading the rail table (a cold build takes about a second; "
-                 "cached on disk)")
         t = time.monotonic()
         try:
             self.sim = Simulator(self.scenario, fs_hz=self.fs, seed=p["seed"])
@@ -176,7 +174,8 @@ class SimulatorNode(Node):
         self.setup_s = time.monotonic() - t
         st = self.sim.stats
         self.table_s, self.table_from_cache = st["table_seconds"], st["table_from_cache"]
-        log.info(f"rail table ready in {self.setup_s:.2f} s ({'cache' if self.table_from_cache else 'built'})")
+        log.info(f"{self.scenario.name}: ready in {self.setup_s:.2f} s (rail table "
+                 f"{'from the disk cache' if self.table_from_cache else f'built in {self.table_s:.2f} s, now cached'})")
 
         self.pubs = [self.create_publisher(VibrationChunk, c.topic, T.qos("chunk")) for c in T.CHANNELS]
         self._msgs = [VibrationChunk() for _ in T.CHANNELS]

@@ -29,7 +29,7 @@ Network: like every rollnoise entry point it keeps discovery on this machine
 
 from __future__ import annotations
 
-import importlib.util
+import importlib
 import json
 import os
 import shutil
@@ -113,15 +113,14 @@ def check_args(a) -> None:
 
 
 def check_ros() -> None:
-    for mod in ("rclpy", "rollnoise_interfaces"):
+    """The nodes' imports work (after rosenv.prepare: a bad RMW would kill `import rclpy`)."""
+    for mod in ("rclpy", "rollnoise_interfaces.msg"):
         try:
-            found = importlib.util.find_spec(mod) is not None
-        except (ImportError, ValueError):
-            found = False
-        if not found:
+            importlib.import_module(mod)
+        except ImportError as exc:
             from rollnoise_ros.cli import ros_missing
 
-            raise ValueError(ros_missing(f"no module named {mod!r}"))
+            raise ValueError(ros_missing(exc)) from None
 
 
 # ---------------------------------------------------------------------------------- processes
@@ -187,8 +186,8 @@ def cmd_up(a) -> int:
     if a.out is None:
         a.out = "bags/rollnoise_" + datetime.now(timezone.utc).strftime("%Y%m%d_%H%M%S")
     check_args(a)
-    check_ros()
     rosenv.prepare("rollnoise")  # LOCALHOST unless set; RMW check; inherited by the nodes
+    check_ros()
     out = Path(a.out).resolve()
     png = Path(a.png) if a.png else out.with_name(out.name + ".png")
     work = Path(tempfile.mkdtemp(prefix="rollnoise-up-"))

@@ -26,10 +26,23 @@ def run(exe, *params, extra=()):
         ("record", "chunk_size:=10", "parameter 'chunk_size' = 10 is out of range; accepted: 4096 .. 67108864"),
         ("record", "flush_period:=0.0", "parameter 'flush_period' = 0.0 is out of range; accepted: 0.05 .. 60.0"),
         ("record", "executor:=multi", "parameter 'executor' = 'multi' is out of range; accepted: one of 'single', 'events'"),
+        ("simulator", "case:=foo", "case = 'foo': must be <soft|stiff>-<speed km/h>, e.g. soft-200, soft-300"),
+        ("simulator", "speed_kmh:=-5.0", "parameter 'speed_kmh' = -5.0 is out of range; accepted: 0.0 .. 540.0 [km/h]"),
+        ("simulator", "chunk_size:=0", "parameter 'chunk_size' = 0 is out of range; accepted: 16 .. 65536 [samples]"),
+        ("simulator", "pacing:=warp", "parameter 'pacing' = 'warp' is out of range; accepted: one of 'realtime', 'factor', 'max'"),
+        ("simulator", "rate_factor:=0.0", "parameter 'rate_factor' = 0.0 is out of range; accepted: 0.01 .. 1000.0"),
+        ("simulator", "roughness_offset_db:=99.0", "parameter 'roughness_offset_db' = 99.0 is out of range; accepted: -60.0 .. 40.0 [dB]"),
+        ("simulator", "sample_rate:=8000.0", "sample_rate = 8000: too low for the band up to f_max_hz = 5000 Hz; must be >= 12500 Hz"),
+        ("simulator", "seed:=-1", "parameter 'seed' = -1 is out of range; accepted: 0 .. 9223372036854775807"),
+        ("spectra", "averaging:=median", "parameter 'averaging' = 'median' is out of range; accepted: one of 'block', 'exponential'"),
+        ("spectra", "nperseg:=8", "parameter 'nperseg' = 8 is out of range; accepted: 16 .. 4194304 [samples]"),
+        ("spectra", "publish_period:=1.0", "parameter 'publish_period' = 1.0 is out of range; accepted: 0.02 .. 0.5 [s]"),
+        ("spectra", "f_max:=20.0", "parameter 'f_max' = 20.0 must be >= f_min = 50.0 [Hz]"),
     ],
 )
 def test_bad_parameter(exe, param, needle, tmp_path):
-    r = run(exe, param, f"output:={tmp_path / 'out'}" if exe == "record" else f"bag:={tmp_path}")
+    other = {"record": f"output:={tmp_path / 'out'}", "replay": f"bag:={tmp_path}"}
+    r = run(exe, param, *([other[exe]] if exe in other else []))
     assert r.returncode == 2, (r.stdout, r.stderr)
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith(f"{exe}: error: {needle}"), r.stderr
@@ -96,3 +109,88 @@ def test_replay_corrupt_chunk(tmp_path):
     lines = [x for x in r.stderr.strip().splitlines() if not x.startswith("[INFO]")]
     assert len(lines) == 1 and lines[0].startswith("replay: error: bag is corrupt:"), r.stderr
     assert "crc" in lines[0].lower()
+
+
+def rollnoise(*args, env=None):
+    return subprocess.run([H.bindir() / "rollnoise", *map(str, args)], capture_output=True, text=True,
+                          timeout=120, env=env)
+
+
+def one_line_error(r, prefix="rollnoise: error: "):
+    assert r.returncode == 2, (r.returncode, r.stdout, r.stderr)
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(prefix), r.stderr
+    assert "Traceback" not in r.stderr
+    return lines[0]
+
+
+@pytest.mark.parametrize(
+    "args,needle",
+    [
+        (["--case", "foo"], "case = 'foo': must be <soft|stiff>-<speed km/h>"),
+        (["--speed-kmh", "0"], "--speed-kmh = 0: must be in (0, 540] km/h"),
+        (["--speed-kmh", "-5"], "--speed-kmh = -5: must be in (0, 540] km/h"),
+        (["--chunk-size", "0"], "--chunk-size = 0: must be an integer in [16, 65536]"),
+        (["--pacing", "warp"], "argument --pacing: invalid choice: 'warp' (choose from"),
+        (["--duration", "-1"], "--duration = -1: must be in [0, 1e+09] s"),
+        (["--pad-stiffness=-1e8"], "--pad-stiffness = -1e+08: must be > 0 N/m"),
+    ],
+)
+def test_up_bad_arguments(args, needle, tmp_path):
+    out = tmp_path / "out"
+    line = one_line_error(rollnoise("up", "--out", out, *args))
+    assert needle in line, line
+    assert not out.exists()
+
+
+def test_up_refuses_existing_output(tmp_path):
+    out = tmp_path / "existing"
+    out.mkdir()
+    (out / "keep.txt").write_text("x")
+    line = one_line_error(rollnoise("up", "--out", out))
+    assert line == (f"rollnoise: error: --out = '{out}': exists and is not an empty directory; "
+                    "choose a new bag directory")
+    assert [p.name for p in out.iterdir()] == ["keep.txt"]
+
+
+def test_rollnoise_replay_bad_bags(tmp_path):
+    foreign = tmp_path / "foreign"
+    foreign.mkdir()
+    (foreign / "metadata.yaml").write_text(
+        "rosbag2_bagfile_information:\n  version: 5\n  storage_identifier: sqlite3\n"
+        "  relative_file_paths: [foreign_0.db3]\n")
+    trunc = tmp_path / "trunc"
+    trunc.mkdir()
+    (trunc / "trunc_0.mcap").write_bytes(b"\x89MCAP0\r\n" + bytes(100))
+    for path, needle in ((tmp_path / "missing", "bag path does not exist"),
+                         (foreign, "storage 'sqlite3'"), (trunc, "truncated")):
+        line = one_line_error(rollnoise("replay", "--ros-args", "-p", f"bag:={path}"), "replay: error: ")
+        assert needle in line and str(path) in line, line
+
+
+def _block_rclpy_env(tmp_path):
+    """An environment in which `import rclpy` fails (a shadowing module on PYTHONPATH)."""
+    import os
+
+    (tmp_path / "rclpy.py").write_text("raise ImportError('No module named rclpy (blocked by the test)')\n")
+    return dict(os.environ, PYTHONPATH=str(tmp_path))
+
+
+def test_predict_needs_no_ros_and_ros_commands_say_so(tmp_path):
+    env = _block_rclpy_env(tmp_path)
+    r = rollnoise("predict", "--case", "stiff-300", "--f-max", "200", env=env)
+    assert r.returncode == 0 and "stiff-300: band" in r.stdout, r.stderr
+    for cmd in ("simulator", "spectra", "record", "replay"):
+        line = one_line_error(rollnoise(cmd, "--ros-args", "-p", "x:=1", env=env))
+        assert line.startswith("rollnoise: error: ROS 2 is not available ("), line
+    line = one_line_error(rollnoise("up", "--out", tmp_path / "o", env=env))
+    assert "ROS 2 is not available" in line
+
+
+def test_rollnoise_cli_lists_ros_commands_and_node_help():
+    r = rollnoise("--help")
+    assert r.returncode == 0
+    for cmd in ("predict", "receptance", "up", "simulator", "spectra", "record", "replay"):
+        assert cmd in r.stdout
+    r = rollnoise("simulator", "--help")
+    assert r.returncode == 0 and "pacing (default 'realtime', one of 'realtime', 'factor', 'max')" in r.stdout

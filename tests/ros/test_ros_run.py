@@ -13,9 +13,8 @@ import pytest
 
 import ros_helpers as H
 
-# Executables installed to lib/rollnoise_ros/. simulator and spectra are added
-# when those nodes exist.
-EXECUTABLES = ["record", "replay"]
+# Executables installed to lib/rollnoise_ros/.
+EXECUTABLES = ["record", "replay", "simulator", "spectra"]
 
 
 def test_ament_index_and_package_xml():
@@ -48,9 +47,10 @@ def test_executables_resolve_like_ros2_run():
         assert path.read_text().splitlines()[0] == "#!/usr/bin/env python3"
     with pytest.raises(LookupError):
         H.ros2run_resolve("rollnoise_ros", "no_such_exe")
-    r = __import__("subprocess").run([H.ros2run_resolve("rollnoise_ros", "record"), "--help"],
-                                     capture_output=True, text=True, timeout=60)
-    assert r.returncode == 0 and "flush_period" in r.stdout
+    for exe, param in (("record", "flush_period"), ("simulator", "pacing"), ("spectra", "nperseg")):
+        r = __import__("subprocess").run([H.ros2run_resolve("rollnoise_ros", exe), "--help"],
+                                         capture_output=True, text=True, timeout=60)
+        assert r.returncode == 0 and param in r.stdout, (exe, r.stdout, r.stderr)
 
 
 def test_record_via_ros2run_explicit_topic_and_max_messages(tmp_path, procs):
@@ -153,3 +153,98 @@ def test_nodes_accept_parameter_overrides_in_process(tmp_path):
     from rollnoise_ros.bag import open_bag
 
     assert open_bag(tmp_path / "inproc").message_count == 0
+
+
+def test_simulator_via_ros2run_publishes(procs):
+    """chunks on the three topics, the latched scenario, /clock and /diagnostics."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rosgraph_msgs.msg import Clock
+
+    from rollnoise_ros import topics as T
+    from rollnoise_ros.convert import stamp_to_ns
+
+    with H.RosNode("test_sim_run") as rn:
+        col = H.ChunkCollector(rn.node, [c.topic for c in T.CHANNELS], qos_kind="chunk")
+        diags, clocks = [], []
+        rn.node.create_subscription(DiagnosticArray, T.DIAGNOSTICS_TOPIC, diags.append, T.qos("diagnostics"))
+        rn.node.create_subscription(Clock, T.CLOCK_TOPIC, clocks.append, T.qos("clock"))
+        sim = procs.start([H.ros2run_resolve("rollnoise_ros", "simulator"), "--ros-args",
+                           "-p", "case:=soft-300", "-p", "chunk_size:=2048", "-p", "pacing:=factor",
+                           "-p", "rate_factor:=2.0", "-p", "duration_s:=2.5", "-p", "publish_clock:=true",
+                           "-p", "wait_for_subscribers:=1"], name="simulator")
+        rn.spin_until(lambda: col.count() >= 31 and col.scenarios and diags, 60, "chunks and diagnostics")
+        assert sim.wait(30) == 0, sim.output()
+        rn.spin_for(0.3)
+    assert col.count() == 32  # 2.5 s at 25.6 kHz in chunks of 2048, rounded up
+    for c in T.CHANNELS:
+        H.assert_contiguous(col.indices(c.topic), 2048)
+    assert col.scenarios[0].case_name == "soft-300" and col.scenarios[0].pad_stiffness_npm == 100e6
+    stamps = [a.stamp_ns for a in col.chunks["/rollnoise/rail_accel"]]
+    # sim time = time of each chunk's first sample (/clock is depth 1: a value may be overtaken)
+    ticks = [stamp_to_ns(c.clock) for c in clocks]
+    assert set(ticks) <= set(stamps) and ticks == sorted(ticks) and len(ticks) >= len(stamps) // 2
+    assert ticks[-1] == stamps[-1]
+    status = diags[-1].status[0]
+    values = {kv.key: kv.value for kv in status.values}
+    assert status.name == "rollnoise simulator"
+    for key in ("real_time_factor", "deadline_misses", "lost_contact_samples", "table_build_s",
+                "late_fraction", "chunks_published"):
+        assert key in values, key
+    assert "published 32 chunks per topic" in sim.output()
+
+
+def test_spectra_via_ros2run_publishes_when_fed_and_reports_a_gap(procs):
+    """Fed by this test: measured, FD and TD-FD spectra; a missing chunk is logged, counted on
+    /diagnostics, and the average restarts after it."""
+    import json
+
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    from rollnoise_core.scenario import from_parameters
+    from rollnoise_interfaces.msg import Scenario, Spectrum, VibrationChunk
+    from rollnoise_ros import topics as T
+    from rollnoise_ros.convert import chunk_to_msg, ns_to_stamp
+
+    spc = procs.start([H.ros2run_resolve("rollnoise_ros", "spectra"), "--ros-args",
+                       "-p", "topics:=['/rollnoise/rail_accel']", "-p", "nperseg:=1024",
+                       "-p", "publish_period:=0.05"], name="spectra")
+    spc.wait_for("spectra of", 30)
+
+    class C:
+        fs_hz, names, units = H.FS, ("rail_accel",), ("m/s^2",)
+
+    with H.RosNode("test_spectra_run") as rn:
+        got, diags = [], []
+        rn.node.create_subscription(Spectrum, T.SPECTRA_TOPIC, got.append, T.qos("spectra"))
+        rn.node.create_subscription(DiagnosticArray, T.DIAGNOSTICS_TOPIC, diags.append, T.qos("diagnostics"))
+        pub = rn.node.create_publisher(VibrationChunk, "/rollnoise/rail_accel", T.qos("chunk"))
+        spub = rn.node.create_publisher(Scenario, T.SCENARIO_TOPIC, T.qos("scenario"))
+        m = Scenario()
+        ns_to_stamp(H.T0_NS, m.header.stamp)
+        m.case_name, m.sample_rate, m.valid_from_sample_index = "stiff-300", H.FS, 0
+        m.parameters_json = json.dumps(from_parameters("stiff-300").to_dict())
+        spub.publish(m)
+        rn.spin_until(lambda: pub.get_subscription_count() >= 1, 30, "the spectra subscription")
+        rng = np.random.default_rng(1)
+        for k in list(range(10)) + list(range(11, 21)):  # chunk 10 is missing
+            c = C()
+            c.first_sample_index, c.data = k * 1024, rng.standard_normal((1, 1024))
+            pub.publish(chunk_to_msg(c, H.T0_NS + k * 40_000_000))
+            rn.spin_for(0.02)
+        rn.spin_until(lambda: any(g.first_sample_index >= 11 * 1024 for g in got)
+                      and any(v.value == "1" for d in diags for s in d.status for v in s.values
+                              if v.key == "gaps"), 30, "spectra after the gap")
+    kinds = {(g.kind, g.band_type) for g in got}
+    assert kinds == {(Spectrum.KIND_MEASURED, Spectrum.BAND_NARROWBAND),
+                     (Spectrum.KIND_MEASURED, Spectrum.BAND_THIRD_OCTAVE),
+                     (Spectrum.KIND_FD_PREDICTION, Spectrum.BAND_NARROWBAND),
+                     (Spectrum.KIND_FD_PREDICTION, Spectrum.BAND_THIRD_OCTAVE),
+                     (Spectrum.KIND_TD_MINUS_FD, Spectrum.BAND_THIRD_OCTAVE)}
+    measured = [g for g in got if g.kind == Spectrum.KIND_MEASURED]
+    # no average straddles the gap: every one lies entirely before or entirely after it
+    for g in measured:
+        assert g.last_sample_index < 10 * 1024 or g.first_sample_index >= 11 * 1024, (
+            g.first_sample_index, g.last_sample_index)
+    spc.signal(signal.SIGINT)
+    assert spc.wait(30) == 0
+    assert "gap in rail_accel (/rollnoise/rail_accel): expected first_sample_index 10240, got 11264" in spc.output()

@@ -1,0 +1,70 @@
+"""`rollnoise up`: simulator + spectra + record as processes, summary, PNG, clean stop."""
+
+import json
+import signal
+import time
+
+import numpy as np
+
+import ros_helpers as H
+
+
+def rollnoise(*args):
+    return [H.bindir() / "rollnoise", *map(str, args)]
+
+
+def check_bag_against_direct(bag, n_chunks, **run):
+    from rollnoise_ros import topics as T
+    from rollnoise_ros.convert import msg_to_arrays
+
+    msgs = H.bag_chunks(bag)
+    expected, _ = H.direct_run(n_chunks, **run)
+    for spec in T.CHANNELS:
+        arrs = [msg_to_arrays(m) for m in msgs[spec.topic]]
+        assert len(arrs) == n_chunks
+        H.assert_contiguous([a.first_sample_index for a in arrs], 1024)
+        assert H.same_bits(np.concatenate([a.data[0] for a in arrs]), expected[spec.name])
+    return msgs
+
+
+def test_up_runs_the_pipeline_and_reports(tmp_path, procs):
+    out, summary_file = tmp_path / "bags" / "run", tmp_path / "summary.json"
+    up = procs.start(rollnoise("up", "--duration", 2, "--pacing", "factor", "--rate-factor", 2,
+                               "--seed", 3, "--out", out, "--summary-json", summary_file), "up")
+    assert up.wait(120) == 0, up.output()
+    text = up.output()
+    for needle in ("rollnoise up: summary", "lost chunks     0", "50 chunks per topic",
+                   "discovery       ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST", f"bag             {out}"):
+        assert needle in text, (needle, text)
+    s = json.loads(summary_file.read_text())
+    assert s["chunks_per_topic"] == 50 and s["samples_per_channel"] == 50 * 1024
+    assert s["bag_topics"] == {"/rollnoise/contact_force": 50, "/rollnoise/rail_accel": 50,
+                               "/rollnoise/wheel_accel": 50, "/rollnoise/scenario": 1}
+    assert s["lost_chunks"] == 0 and s["spectra_gaps"] == 0 and s["spectra_chunks"] == 150
+    assert s["late_fraction"] is not None and s["simulator"]["pacing"] == "factor"
+    assert set(s["spectra"]) == {"contact_force", "rail_accel", "wheel_accel"}
+    for ch in s["spectra"].values():
+        assert len(ch["measured_band_db"]) == len(ch["fd_band_db"]) == len(ch["td_minus_fd_db"]) == 20
+        assert np.allclose(np.subtract(ch["measured_band_db"], ch["fd_band_db"]), ch["td_minus_fd_db"])
+    png = out.with_name("run.png")
+    assert s["png"] == str(png) and png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    check_bag_against_direct(out, 50, seed=3)
+    assert sorted(p.name for p in out.iterdir()) == ["metadata.yaml", "run_0.mcap"]
+
+
+def test_up_stops_cleanly_on_ctrl_c(tmp_path, procs):
+    from rollnoise_ros.bag import open_bag
+
+    out = tmp_path / "live"
+    up = procs.start(rollnoise("up", "--duration", 0, "--out", out, "--verbose"), "up")
+    up.wait_for(r"\[simulator\].*streaming", 90)
+    time.sleep(1.5)
+    up.signal(signal.SIGINT)
+    up.signal(signal.SIGINT)  # a second Ctrl-C is ignored while the bag is closed
+    assert up.wait(60) == 0, up.output()
+    assert "stopping (the bag is being closed" in up.output()
+    assert "lost chunks     0" in up.output()
+    r = open_bag(out)  # complete and indexed
+    n = r.topics["/rollnoise/rail_accel"].message_count
+    assert n >= 25
+    check_bag_against_direct(out, n)
