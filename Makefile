@@ -8,6 +8,9 @@ SOURCES := pyproject.toml setup.py setup.cfg package.xml resource/rollnoise_ros 
            $(wildcard ros_exec/*) \
            $(shell find rollnoise_core rollnoise_ros -name '*.py' -o -name '*.csv' -o -name '*.xml' 2>/dev/null)
 OUT    ?= results
+# `make run`: simulated seconds and pacing of `rollnoise up` (bag and PNG under bags/)
+DURATION ?= 10
+PACING   ?= realtime
 
 # ROS 2 part (docs/ROS.md): Python deps from the ros-jazzy-* wheels, then the
 # rosidl build of rollnoise_interfaces into the venv prefix.
@@ -17,9 +20,15 @@ IFACE_BUILD := build/cmake-$(IFACE_DIR)
 IFACE_STAMP := $(VENV)/.rollnoise-interfaces
 IFACE_SRC   := $(IFACE_DIR)/CMakeLists.txt $(IFACE_DIR)/package.xml $(wildcard $(IFACE_DIR)/msg/*.msg)
 
-.PHONY: run test bench setup clean interfaces
+.PHONY: run fd test bench setup clean interfaces
 
+# The virtual sensor: simulator + spectra + record (ROS 2, discovery kept on this
+# machine unless ROS_AUTOMATIC_DISCOVERY_RANGE is set), summary, bag and PNG in bags/.
 run: $(STAMP)
+	$(VENV)/bin/rollnoise up --duration $(DURATION) --pacing $(PACING)
+
+# Frequency-domain predictions of the six paper cases (figures and JSON in $(OUT)/fd).
+fd: $(STAMP)
 	$(VENV)/bin/rollnoise predict --case all --out $(OUT)/fd
 
 test: $(STAMP)
