@@ -121,7 +121,7 @@ class SimulatorNode(Node):
               "track, z up, origin at the contact point)"),
         Param("late_after_s", 0.01, "A paced chunk published more than this after its due time "
               "counts as late (deadline miss)", lo=0.0, hi=60.0, unit="s"),
-        Param("ack_every", 32, "pacing max: wait for the acknowledgements of every subscriber "
+        Param("ack_every", 40, "pacing max: wait for the acknowledgements of every subscriber "
               f"after this many chunks (< the publisher depth {T.CHUNK_DEPTH})", lo=1,
               hi=T.CHUNK_DEPTH - 1, unit="chunks"),
         Param("ack_timeout", 2.0, "pacing max: give up waiting for acknowledgements after this "
