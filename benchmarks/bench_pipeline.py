@@ -87,6 +87,8 @@ def role_threads(a) -> int:
     for n in (spc, rec):
         n.request_stop()
         drain(ex, n)
+    ex.shutdown(timeout_sec=10)  # no callback runs any more
+    for n in (spc, rec):
         n.finish()
     for n in (rec, spc, sim):
         n.destroy_node()

@@ -32,6 +32,7 @@ from rollnoise_ros import rosenv
 
 rosenv.prepare("record")  # before rclpy is imported
 
+import threading  # noqa: E402
 import time  # noqa: E402
 from datetime import datetime, timezone  # noqa: E402
 
@@ -124,6 +125,7 @@ class Recorder(Node):
         self._skipped: set[str] = set()
         self._t0 = time.monotonic()
         self._stop_ns = None
+        self._lock = threading.Lock()
         self._last_flush_count = 0
         self.get_logger().info(
             f"recording to {self.output} "
@@ -199,49 +201,56 @@ class Recorder(Node):
     def _callback_for(self, topic: str):
         writer = self.writer
         limit = self.p["max_messages"]
+        lock = self._lock  # callbacks may run in several threads (MultiThreadedExecutor)
 
         def cb(raw: bytes, info) -> None:
-            if self.done:
-                return
             recv = info.get("received_timestamp") or time.time_ns()
-            if self._stop_ns is not None and recv > self._stop_ns:
-                self.done = True  # arrived after the stop request: everything before is in
-                return
-            writer.write(topic, raw, recv, info.get("source_timestamp") or recv,
-                         info.get("publication_sequence_number") or 0)
-            if limit and writer.message_count >= limit:
-                self.done = True
+            with lock:
+                if self.done:
+                    return
+                if self._stop_ns is not None and recv > self._stop_ns:
+                    self.done = True  # arrived after the stop request: everything before is in
+                    return
+                writer.write(topic, raw, recv, info.get("source_timestamp") or recv,
+                             info.get("publication_sequence_number") or 0)
+                if limit and writer.message_count >= limit:
+                    self.done = True
 
         def cb_events(raw: bytes) -> None:
             # rclpy 7.1's EventsExecutor fails on (msg, info) callbacks: log and
             # publish time are the callback time here.
-            if self.done:
-                return
             now = time.time_ns()
-            if self._stop_ns is not None and now > self._stop_ns + 10**8:
-                self.done = True  # no receive time here: 0.1 s of slack for what was queued
-                return
-            writer.write(topic, raw, now, now)
-            if limit and writer.message_count >= limit:
-                self.done = True
+            with lock:
+                if self.done:
+                    return
+                if self._stop_ns is not None and now > self._stop_ns + 10**8:
+                    self.done = True  # no receive time here: 0.1 s of slack for what was queued
+                    return
+                writer.write(topic, raw, now, now)
+                if limit and writer.message_count >= limit:
+                    self.done = True
 
         return cb_events if self.p["executor"] == "events" else cb
 
     def _flush(self):
-        n = self.writer.message_count
-        if n != self._last_flush_count and not self.writer.closed:
-            self.writer.flush()
-            self._last_flush_count = n
+        with self._lock:
+            n = self.writer.message_count
+            if n != self._last_flush_count and not self.writer.closed:
+                self.writer.flush()
+                self._last_flush_count = n
 
     def _check_duration(self):
         if time.monotonic() - self._t0 >= self.p["duration"]:
             self.done = True
 
     def finish(self):
+        with self._lock:
+            self.done = True  # a callback still running in another thread writes nothing more
         for sub in self._subs.values():
             self.destroy_subscription(sub)
         self._subs.clear()
-        info = self.writer.close()
+        with self._lock:
+            info = self.writer.close()
         counts = ", ".join(
             f"{t['topic_metadata']['name']}: {t['message_count']}"
             for t in info["topics_with_message_count"]
