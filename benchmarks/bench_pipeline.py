@@ -13,9 +13,9 @@
    (chunks published minus recorded, and index gaps in the bag). For reference the
    same with the spectra node as a third process (``rollnoise up --pacing max``).
 3. Publish-to-callback latency at 1024-sample chunks, simulator at real time with
-   spectra and recorder running: a subscriber process takes each chunk
-   (deserialized) and compares its callback time with the DDS source timestamp
-   (the publish time): p50/p99/max over 30 s (--quick: 10 s) of the 3 topics.
+   spectra and recorder running: bench_record.py's subscriber process takes each
+   chunk (deserialized) and compares its callback time with the DDS source
+   timestamp (the publish time): p50/p99/max over 30 s (--quick: 10 s) of the 3 topics.
 
 Every process gets LOCALHOST discovery, a private ROS_DOMAIN_ID, a temporary
 ROS_LOG_DIR and a temporary ROLLNOISE_CACHE (one cold table build at the start).
@@ -92,38 +92,6 @@ def role_threads(a) -> int:
         n.finish()
     for n in (rec, spc, sim):
         n.destroy_node()
-    rclpy.try_shutdown()
-    return 0
-
-
-def role_latency(a) -> int:
-    from rollnoise_ros import rosenv
-
-    rosenv.prepare("bench-latency")
-    import numpy as np
-    import rclpy
-
-    from rollnoise_interfaces.msg import VibrationChunk
-    from rollnoise_ros import topics as T
-
-    rclpy.init()
-    nd = rclpy.create_node("bench_latency")
-    lat = []
-
-    def cb(m, info):
-        now = time.time_ns()
-        x = np.frombuffer(m.data, np.float64)  # what a consumer does
-        assert x.size == N
-        lat.append(now - info["source_timestamp"])
-
-    for t in TOPICS:
-        nd.create_subscription(VibrationChunk, t, cb, T.qos("chunk"))
-    print("READY", flush=True)
-    deadline = time.monotonic() + a.duration + 60
-    while len(lat) < a.n and time.monotonic() < deadline:
-        rclpy.spin_once(nd, timeout_sec=0.05)
-    print("LAT " + json.dumps(lat), flush=True)
-    nd.destroy_node()
     rclpy.try_shutdown()
     return 0
 
@@ -208,8 +176,8 @@ def latency(env, work: Path, seconds: float) -> dict:
     rec = start(node("record", output=str(work / "lat"), discover_period=0.2,
                      topics=TOPICS + ["/rollnoise/scenario"]), env)
     spc = start(node("spectra"), env)
-    sub = start([sys.executable, __file__, "--role", "latency", "--n", str(n_msgs),
-                 "--duration", str(seconds)], env)
+    sub = start([sys.executable, str(Path(__file__).with_name("bench_record.py")), "--role", "sub",
+                 "--n", str(n_msgs // len(TOPICS)), "--timeout", str(seconds + 60)], env)
     read_until(sub, "READY")
     sim = start(node("simulator", duration_s=float(seconds), wait_for_subscribers=3), env)
     line = read_until(sub, "LAT ", timeout=seconds + 120)
@@ -232,9 +200,8 @@ def _fmt_sim(s: dict) -> str:
 
 def main() -> int:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--role", choices=["threads", "latency"])
+    ap.add_argument("--role", choices=["threads"])
     ap.add_argument("--duration", type=float, default=10.0)
-    ap.add_argument("--n", type=int, default=0)
     ap.add_argument("--out", default="")
     ap.add_argument("--summary", default="")
     ap.add_argument("--quick", action="store_true", help="short runs (smoke test)")
@@ -242,8 +209,6 @@ def main() -> int:
     a = ap.parse_args()
     if a.role == "threads":
         return role_threads(a)
-    if a.role == "latency":
-        return role_latency(a)
 
     env = safe_env()
     env["ROLLNOISE_CACHE"] = tempfile.mkdtemp(prefix="rollnoise-bench-cache-")

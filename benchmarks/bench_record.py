@@ -10,7 +10,7 @@
    Unpaced, the publisher outruns the recorder and the surplus is dropped at
    the KEEP_LAST(50) publisher queue: "rec msg/s" is then the recorder's capacity.
 2. Publish-to-callback latency of the same chunks to a subscriber process that
-   deserializes them (header.stamp carries the send time here), at 25 chunks/s
+   deserializes them (callback time - the DDS source timestamp), at 25 chunks/s
    per topic (25.6 kHz / 1024, real time) and faster: p50 / p99 / max.
 3. Crash loss: SIGKILL the recorder mid-stream, recover the bag, and report
    the time between the last recovered message and the kill.
@@ -111,11 +111,11 @@ def role_sub(a) -> int:
     node = rclpy.create_node("bench_sub")
     lat = []
 
-    def cb(m):
+    def cb(m, info):
         now = time.time_ns()
         v = np.frombuffer(m.data, np.float64)  # what a consumer does
         assert v.size == N
-        lat.append(now - (m.header.stamp.sec * 10**9 + m.header.stamp.nanosec))
+        lat.append(now - info["source_timestamp"])  # the publisher's DDS send time
 
     for t in TOPICS:
         node.create_subscription(VibrationChunk, t, cb, T.qos("chunk"))

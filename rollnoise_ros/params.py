@@ -28,9 +28,10 @@ from rclpy.exceptions import (
     InvalidParameterTypeException,
     InvalidParameterValueException,
 )
+from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-__all__ = ["Param", "ParamError", "declare", "check_value", "describe_range"]
+__all__ = ["Param", "ParamError", "ParamNode", "declare", "check_value", "describe_range"]
 
 _PTYPE = {
     bool: ParameterType.PARAMETER_BOOL,
@@ -204,3 +205,30 @@ def _ptype_of(p: Param) -> Parameter.Type:
         str: Parameter.Type.STRING,
         list: Parameter.Type.STRING_ARRAY,
     }[p.type]
+
+
+class ParamNode(Node):
+    """Base of the rollnoise nodes: declares ``PARAMS`` into ``self.p``, then calls
+    ``_setup()``; destroys itself if either fails (the error propagates). ``done`` and
+    ``exit_code`` are the protocol of :func:`rollnoise_ros.nodeutil.run`.
+
+    ``node_kwargs`` (e.g. ``parameter_overrides``, ``context``) let a launcher run
+    several nodes in one process.
+    """
+
+    PARAMS: Sequence[Param] = ()
+    NODE_NAME = "rollnoise_node"
+
+    def __init__(self, node_name: str | None = None, **node_kwargs):
+        super().__init__(node_name or self.NODE_NAME, **node_kwargs)
+        self.done = False
+        self.exit_code = 0
+        try:
+            self.p = declare(self, self.PARAMS)
+            self._setup()
+        except Exception:
+            self.destroy_node()
+            raise
+
+    def _setup(self) -> None:
+        raise NotImplementedError

@@ -36,13 +36,12 @@ import threading  # noqa: E402
 import time  # noqa: E402
 from datetime import datetime, timezone  # noqa: E402
 
-from rclpy.node import Node  # noqa: E402
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
 
 from rollnoise_ros import nodeutil  # noqa: E402
 from rollnoise_ros.nodeutil import import_message_class  # noqa: E402
 from rollnoise_ros.bag import DEFAULT_CHUNK_SIZE, BagWriter, message_definition, qos_to_dict  # noqa: E402
-from rollnoise_ros.params import Param, declare  # noqa: E402
+from rollnoise_ros.params import Param, ParamNode  # noqa: E402
 from rollnoise_ros.topics import NAMESPACE  # noqa: E402
 
 PROG = "record"
@@ -68,7 +67,8 @@ def default_output() -> str:
     return "bags/rollnoise_" + datetime.now(timezone.utc).strftime("%Y%m%d_%H%M%S")
 
 
-class Recorder(Node):
+class Recorder(ParamNode):
+    NODE_NAME = "rollnoise_record"
     PARAMS = [
         Param("output", "", "Bag directory to create (must not exist, or be empty); "
               "empty = bags/rollnoise_<UTC date_time>"),
@@ -93,19 +93,6 @@ class Recorder(Node):
               "(rclpy's experimental EventsExecutor: faster, but log time = callback time)",
               choices=("single", "events")),
     ]
-
-    def __init__(self, node_name: str = "rollnoise_record", **node_kwargs):
-        # node_kwargs (e.g. parameter_overrides, context) let a launcher such as
-        # `rollnoise up` run several nodes in one process.
-        super().__init__(node_name, **node_kwargs)
-        self.done = False
-        self.exit_code = 0
-        try:
-            self.p = declare(self, self.PARAMS)
-            self._setup()
-        except Exception:
-            self.destroy_node()
-            raise
 
     def _setup(self):
         out = self.p["output"] or default_output()

@@ -29,7 +29,6 @@ import threading  # noqa: E402
 import time  # noqa: E402
 
 from rclpy.duration import Duration  # noqa: E402
-from rclpy.node import Node  # noqa: E402
 from rclpy.qos import (  # noqa: E402
     DurabilityPolicy,
     HistoryPolicy,
@@ -40,7 +39,7 @@ from rclpy.qos import (  # noqa: E402
 
 from rollnoise_ros import nodeutil  # noqa: E402
 from rollnoise_ros.bag import BagError, open_bag  # noqa: E402
-from rollnoise_ros.params import Param, declare  # noqa: E402
+from rollnoise_ros.params import Param, ParamNode  # noqa: E402
 from rollnoise_ros.nodeutil import import_message_class  # noqa: E402
 from rollnoise_ros.topics import CHUNK_DEPTH  # noqa: E402
 
@@ -108,7 +107,8 @@ def schedule_s(log_time_ns: int, bag_start_ns: int, rate: float) -> float:
     return (log_time_ns - bag_start_ns) / 1e9 / rate
 
 
-class Replay(Node):
+class Replay(ParamNode):
+    NODE_NAME = "rollnoise_replay"
     PARAMS = [
         Param("bag", "", "Bag directory (or .mcap file) to replay; required"),
         Param("rate", 1.0, "Replay speed factor (2.0 = twice as fast as recorded)", lo=0.01, hi=1000.0),
@@ -122,19 +122,6 @@ class Replay(Node):
         Param("queue_depth", CHUNK_DEPTH, "KEEP_LAST depth for volatile topics whose recorded depth "
               "is unknown", lo=1, hi=100000, unit="messages"),
     ]
-
-    def __init__(self, node_name: str = "rollnoise_replay", **node_kwargs):
-        # node_kwargs (e.g. parameter_overrides, context) let a launcher such as
-        # `rollnoise up` run several nodes in one process.
-        super().__init__(node_name, **node_kwargs)
-        self.done = False
-        self.exit_code = 0
-        try:
-            self.p = declare(self, self.PARAMS)
-            self._setup()
-        except Exception:
-            self.destroy_node()
-            raise
 
     def _setup(self):
         if not self.p["bag"]:

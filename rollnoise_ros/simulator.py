@@ -54,7 +54,6 @@ import numpy as np  # noqa: E402
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue  # noqa: E402
 from rcl_interfaces.msg import SetParametersResult  # noqa: E402
 from rclpy.duration import Duration  # noqa: E402
-from rclpy.node import Node  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
 
@@ -65,7 +64,7 @@ from rollnoise_interfaces.msg import VibrationChunk  # noqa: E402
 from rollnoise_ros import nodeutil  # noqa: E402
 from rollnoise_ros import topics as T  # noqa: E402
 from rollnoise_ros.convert import chunk_to_msg, ns_to_stamp, sample_time_ns  # noqa: E402
-from rollnoise_ros.params import Param, ParamError, check_value, declare  # noqa: E402
+from rollnoise_ros.params import Param, ParamError, ParamNode, check_value  # noqa: E402
 
 PROG = "simulator"
 PACINGS = ("realtime", "factor", "max")
@@ -95,7 +94,8 @@ def scenario_from(values: dict):
     )
 
 
-class SimulatorNode(Node):
+class SimulatorNode(ParamNode):
+    NODE_NAME = "rollnoise_simulator"
     PARAMS = [
         Param("case", "stiff-300", "Paper case <soft|stiff>-<speed km/h> the scenario is based on "
               "(soft pads 100 MN/m, stiff 1000 MN/m), e.g. stiff-300"),
@@ -133,17 +133,6 @@ class SimulatorNode(Node):
         Param("summary_json", "", "Write a JSON summary of the run to this file at the end "
               "(empty = none)"),
     ]
-
-    def __init__(self, node_name: str = "rollnoise_simulator", **node_kwargs):
-        super().__init__(node_name, **node_kwargs)
-        self.done = False
-        self.exit_code = 0
-        try:
-            self.p = declare(self, self.PARAMS)
-            self._setup()
-        except Exception:
-            self.destroy_node()
-            raise
 
     # ------------------------------------------------------------------ set-up
     def _setup(self):

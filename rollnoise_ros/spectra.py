@@ -40,7 +40,6 @@ import time  # noqa: E402
 
 import numpy as np  # noqa: E402
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue  # noqa: E402
-from rclpy.node import Node  # noqa: E402
 
 from rollnoise_core import freqdomain, spectra  # noqa: E402
 from rollnoise_core.scenario import Scenario  # noqa: E402
@@ -50,13 +49,14 @@ from rollnoise_ros import nodeutil  # noqa: E402
 from rollnoise_ros import topics as T  # noqa: E402
 from rollnoise_ros.averaging import SpectraBook  # noqa: E402
 from rollnoise_ros.convert import fill_float64, msg_to_arrays, ns_to_stamp, sample_time_ns  # noqa: E402
-from rollnoise_ros.params import Param, declare  # noqa: E402
+from rollnoise_ros.params import Param, ParamNode  # noqa: E402
 
 PROG = "spectra"
 FD_MODELS = ("paper", "extended")
 
 
-class SpectraNode(Node):
+class SpectraNode(ParamNode):
+    NODE_NAME = "rollnoise_spectra"
     PARAMS = [
         Param("topics", [c.topic for c in T.CHANNELS], "VibrationChunk topics to analyse", type=list),
         Param("nperseg", 4096, "Welch segment length", lo=16, hi=1 << 22, unit="samples"),
@@ -79,17 +79,6 @@ class SpectraNode(Node):
         Param("summary_json", "", "At the end, write the last spectra of every channel to this "
               "JSON file (empty = none)"),
     ]
-
-    def __init__(self, node_name: str = "rollnoise_spectra", **node_kwargs):
-        super().__init__(node_name, **node_kwargs)
-        self.done = False
-        self.exit_code = 0
-        try:
-            self.p = declare(self, self.PARAMS)
-            self._setup()
-        except Exception:
-            self.destroy_node()
-            raise
 
     def _setup(self):
         p = self.p
