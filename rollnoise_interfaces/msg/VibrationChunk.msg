@@ -4,6 +4,10 @@
 # Sample k of channel c (0-based within this chunk) is data[c * samples_per_channel + k];
 # its global index is first_sample_index + k and its time is
 # header.stamp + k / sample_rate.
+#
+# rollnoise convention (REP-103, z up): vertical displacement, velocity and
+# acceleration are positive UPWARD; contact_force is the compressive contact
+# force (positive = wheel and rail pressed together). See docs/ROS.md.
 
 # header.stamp: time of the FIRST sample of this chunk (not the publish time).
 # header.frame_id: free text naming the sensor position, may be empty.

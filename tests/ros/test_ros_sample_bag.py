@@ -37,7 +37,9 @@ def test_sample_bag_is_small_and_what_the_readme_says(expected):
         arrs = [msg_to_arrays(m) for m in msgs[t]]
         H.assert_contiguous([a.first_sample_index for a in arrs])
         assert [a.stamp_ns for a in arrs] == [sample_time_ns(t0, a.first_sample_index, 25600.0) for a in arrs]
-        assert H.same_bits(np.concatenate([a.data[0] for a in arrs]), expected[names[t]])
+        assert H.same_bits(np.concatenate([a.data[0] for a in arrs]), expected[names[t]]), (
+            f"{t}: bags/sample no longer matches rollnoise_core (the engine changed?); re-record it "
+            "as bags/README.md says: rollnoise up --case stiff-300 --seed 1 --duration 4 --out bags/sample")
     # the other documented readers
     by_rosbags, info = H.read_with_rosbags(SAMPLE)
     assert {t: len(v) for t, v in by_rosbags.items()} == {**{t: N_CHUNKS for t in TOPICS},
