@@ -6,6 +6,7 @@ no traceback; outputs are validated before anything is written and then written 
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 from pathlib import Path
 
@@ -129,6 +130,63 @@ def cmd_receptance(args):
         print(f"{k}: max |alpha| = {20 * np.log10(np.abs(v[i])):.1f} dB re 1 m/N at {freqs[i]:.1f} Hz")
 
 
+class Progress:
+    """A one-line text progress bar on stderr: ``Progress("label")(fraction)``."""
+
+    def __init__(self, label: str, width: int = 30):
+        self.label, self.width, self.last = label, width, -1
+
+    def __call__(self, fraction: float):
+        k = int(min(max(fraction, 0.0), 1.0) * 100)
+        if k != self.last:
+            self.last = k
+            bar = "#" * (k * self.width // 100)
+            sys.stderr.write(f"\r{self.label} [{bar:<{self.width}}] {k:3d}%")
+            if k == 100:
+                sys.stderr.write("\n")
+            sys.stderr.flush()
+
+
+def cmd_simulate(args):
+    from .timedomain import Simulator
+    s = _scenario(args, args.case)
+    seconds = validate.in_range("--seconds", args.seconds, 0.0, 86400.0, "s", lo_open=True)
+    chunk = validate.integer("--chunk", args.chunk, 1, 1 << 22)
+    out = Path(args.out)
+    if out.suffix != ".npz":
+        raise ValueError(f"--out = {args.out!r}: must be a .npz file")
+    sim = Simulator(s, fs_hz=args.fs, seed=validate.integer("--seed", args.seed, 0, 2 ** 63 - 1),
+                    progress=Progress("rail table"))
+    n_total = int(round(seconds * sim.fs))
+    bar = Progress(f"simulating {seconds:g} s of {s.name}")
+    with plots.NpzStreamWriter(out, sim.names, n_total) as writer:
+        done = 0
+        while done < n_total:
+            c = sim.step(min(chunk, n_total - done))
+            writer.write(c.data)
+            done += c.n_samples
+            bar(done / n_total)
+        writer.meta(fs_hz=sim.fs, first_sample_index=0, units=np.array(sim.units),
+                    scenario_json=np.array(json.dumps(s.to_dict())), seed=sim.seed,
+                    lost_contact_samples=sim.lost_contact_samples)
+    print(f"wrote {n_total} samples x {len(sim.names)} channels ({', '.join(sim.names)}) to {out}")
+
+
+def cmd_paper(args):
+    from . import paper
+    seconds = validate.in_range("--seconds", args.seconds, 1.0, 3600.0, "s")
+    names = list(CASE_NAMES) if args.cases == "all" else [case(n).name for n in args.cases.split(",")]
+    results = paper.run(names, seconds, args.fs, validate.integer("--seed", args.seed, 0, 2 ** 63 - 1),
+                        Progress("TD runs"))
+    doc = paper.write(results, args.out)
+    print(f"wrote figures and summary.json to {args.out}/")
+    print("rail TD - FD [dB]  at 1250 Hz | max 1000-1600 Hz | mean |diff| 100-2000 Hz | 2500-5000 Hz")
+    for name, c in doc["claims"].items():
+        print(f"  {name:10s} {c['rail_td_minus_fd_at_1250_hz_db']:+6.1f}   {c['rail_td_minus_fd_max_1000_1600_hz_db']:+6.1f}"
+              f" ({c['rail_td_minus_fd_band_of_max']:g} Hz)   {c['mean_abs_diff_100_2000_hz_db']['rail']:5.1f}"
+              f"   {c['mean_abs_diff_2500_5000_hz_db']['rail']:5.1f}")
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="rollnoise", description="Railway rolling-noise simulation")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -164,6 +222,25 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--pad-stiffness", type=float, dest="pad_stiffness", help="[N/m]")
     sp.add_argument("--points", type=int, default=2000)
     sp.set_defaults(func=cmd_receptance)
+
+    sp = sub.add_parser("simulate", help="time-domain run written as raw chunks (.npz)")
+    sp.add_argument("--case", default="stiff-300", help="paper case, e.g. stiff-300")
+    sp.add_argument("--seconds", type=float, default=10.0, help="simulated duration [s]")
+    sp.add_argument("--out", required=True, help="output .npz (one array per channel + metadata)")
+    sp.add_argument("--fs", type=float, default=25600.0, help="sample rate [Hz]")
+    sp.add_argument("--seed", type=int, default=0, help="roughness seed")
+    sp.add_argument("--chunk", type=int, default=25600, help="samples per step")
+    sp.add_argument("--damping", choices=MODELS, help="damping model (default: causal)")
+    sp.add_argument("--roughness-offset-db", type=float, dest="roughness_offset_db")
+    sp.set_defaults(func=cmd_simulate)
+
+    sp = sub.add_parser("paper", help="the paper's six cases in both models: figures + summary.json")
+    sp.add_argument("--out", required=True, help="output directory")
+    sp.add_argument("--seconds", type=float, default=20.0, help="simulated seconds per case after the ramp")
+    sp.add_argument("--cases", default="all", help="comma-separated case names or 'all'")
+    sp.add_argument("--fs", type=float, default=25600.0, help="sample rate [Hz]")
+    sp.add_argument("--seed", type=int, default=0)
+    sp.set_defaults(func=cmd_paper)
     return p
 
 

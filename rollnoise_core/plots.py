@@ -39,6 +39,50 @@ def write_atomic(path, data: bytes | str) -> Path:
     return path
 
 
+class NpzStreamWriter:
+    """Write a .npz of ``names`` (one 1-D float64 array each, ``n`` samples) chunk by chunk,
+    with bounded memory: channels go to memory-mapped .npy files in a temporary directory
+    that are zipped (uncompressed, as np.savez does) into the target only on success."""
+
+    def __init__(self, path, names, n: int):
+        self.path, self.names, self.n, self.pos = Path(path), tuple(names), int(n), 0
+        self.extra = {}
+
+    def __enter__(self):
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self.tmp = tempfile.TemporaryDirectory(dir=self.path.parent, prefix=f".{self.path.name}.")
+        self.maps = [np.lib.format.open_memmap(Path(self.tmp.name) / f"{k}.npy", mode="w+",
+                                               dtype=np.float64, shape=(self.n,)) for k in self.names]
+        return self
+
+    def write(self, data: np.ndarray):
+        m = data.shape[1]
+        for arr, row in zip(self.maps, data):
+            arr[self.pos:self.pos + m] = row
+        self.pos += m
+
+    def meta(self, **arrays):
+        self.extra.update(arrays)
+
+    def __exit__(self, exc_type, exc, tb):
+        import zipfile
+        try:
+            if exc_type is None:
+                for arr in self.maps:
+                    arr.flush()
+                for k, v in self.extra.items():
+                    np.save(Path(self.tmp.name) / f"{k}.npy", np.asarray(v))
+                part = self.path.with_name(f".{self.path.name}.part")
+                with zipfile.ZipFile(part, "w", zipfile.ZIP_STORED, allowZip64=True) as z:
+                    for k in list(self.names) + list(self.extra):
+                        z.write(Path(self.tmp.name) / f"{k}.npy", f"{k}.npy")
+                os.replace(part, self.path)
+        finally:
+            del self.maps
+            self.tmp.cleanup()
+        return False
+
+
 def write_json(path, obj) -> Path:
     return write_atomic(path, json.dumps(obj, indent=1, default=_json_default) + "\n")
 
