@@ -17,10 +17,22 @@ IFACE_BUILD := build/cmake-$(IFACE_DIR)
 IFACE_STAMP := $(VENV)/.rollnoise-interfaces
 IFACE_SRC   := $(IFACE_DIR)/CMakeLists.txt $(IFACE_DIR)/package.xml $(wildcard $(IFACE_DIR)/msg/*.msg)
 
-.PHONY: run test bench setup clean interfaces
+.PHONY: run test bench setup clean interfaces fd paper figures
 
-run: $(STAMP)
+run: paper
+
+# the six paper cases in the frequency-domain model (PNG + JSON)
+fd: $(STAMP)
 	$(VENV)/bin/rollnoise predict --case all --out $(OUT)/fd
+
+# the six paper cases in both models: figures + summary.json
+paper: $(STAMP)
+	$(VENV)/bin/rollnoise paper --out $(OUT)/paper
+
+# regenerate the figures shown in README.md
+figures: $(STAMP)
+	$(VENV)/bin/rollnoise predict --case all --out docs/figures/fd
+	$(VENV)/bin/rollnoise paper --out docs/figures/paper
 
 test: $(STAMP)
 	$(VENV)/bin/pytest -q tests

@@ -75,11 +75,12 @@ def cmd_predict(args):
         case(n)                                   # validate every name before any work
     if args.case == "all" and not args.out:
         raise ValueError("--out: required with --case all (a directory for the figures and JSON)")
-    results, docs = {}, {}
+    results, docs, force = {}, {}, {}
     for name in names:
         _, centres, levels, freqs, res, doc = _predict_one(args, name)
         results[name] = (centres, levels)
         docs[name] = doc
+        force[name] = (freqs, res.psd("force"))
         for png in ([Path(args.out) / f"{name}.png"] if args.out else []) + ([args.plot] if args.plot else []):
             plots.save_figure(plots.fd_case_figure(name, freqs, res.psd("force"), centres, levels), png)
         if args.out:
@@ -89,6 +90,7 @@ def cmd_predict(args):
         _print_levels(name, centres, levels)
     if args.out and len(names) > 1:
         plots.save_figure(plots.fd_overview_figure(results), Path(args.out) / "fd_overview.png")
+        plots.save_figure(plots.fd_force_grid_figure(force), Path(args.out) / "fd_force_spectra.png")
         plots.write_json(Path(args.out) / "summary.json", docs)
         print(f"wrote {len(names)} cases to {args.out}/")
 

@@ -158,6 +158,26 @@ def fd_overview_figure(results: dict):
     return fig
 
 
+def fd_force_grid_figure(spectra_by_case: dict):
+    """Narrowband FD contact-force spectra of several cases, one panel each."""
+    names = list(spectra_by_case)
+    cols = 3
+    rows = -(-len(names) // cols)
+    fig, axs = plt.subplots(rows, cols, figsize=(15, 4 * rows), sharex=True, sharey=True, squeeze=False)
+    for ax, name in zip(axs.ravel(), names):
+        f, p = spectra_by_case[name]
+        ax.semilogx(f[p > 0], 10 * np.log10(p[p > 0]))
+        ax.set_title(name)
+        ax.grid(True, which="both", alpha=0.3)
+    for ax in axs[-1]:
+        ax.set_xlabel("frequency [Hz]")
+    for ax in axs[:, 0]:
+        ax.set_ylabel("force PSD [dB re 1 N²/Hz]")
+    fig.suptitle("Frequency-domain contact force spectra (paper eqs. 3-5)")
+    fig.tight_layout()
+    return fig
+
+
 def receptance_figure(freqs, curves: dict, title: str):
     fig, axs = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
     for label, a in curves.items():

@@ -21,7 +21,8 @@ def test_predict_all_cases(tmp_path):
     assert main(["predict", "--case", "all", "--out", str(tmp_path)]) == 0
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert sorted(summary) == sorted(["soft-200", "soft-300", "soft-400", "stiff-200", "stiff-300", "stiff-400"])
-    assert (tmp_path / "fd_overview.png").exists() and len(list(tmp_path.glob("*.png"))) == 7
+    assert (tmp_path / "fd_overview.png").exists() and (tmp_path / "fd_force_spectra.png").exists()
+    assert len(list(tmp_path.glob("*.png"))) == 8
 
 
 def test_receptance_json(tmp_path):
