@@ -169,13 +169,17 @@ class RoughnessStream:
     """Unbounded seeded Gaussian profile with one-sided PSD ``psd_cpm(nu)`` [m^3], sampled at
     spacing ``dx_m``; :meth:`next` returns the next samples [m].
 
+    ``dtype=np.float32`` halves the cost (noise and FFTs in single precision, about 1e-7 of the
+    rms in round-off); the output is float64 either way.
+
     Method: white noise w (unit variance, block b drawn from ``SeedSequence(seed, spawn_key=(b,))``)
     filtered by a linear-phase FIR h with ``|H(nu)|^2 = G(nu) / (2 dx)`` (frequency sampling on
     ``fir_length`` points, Hann-tapered), by overlap-save. Output sample i depends only on
     noise samples up to i, so the output never depends on how it is requested.
     """
 
-    def __init__(self, psd_cpm, dx_m: float, seed: int = 0, fir_length_m: float = 16.0):
+    def __init__(self, psd_cpm, dx_m: float, seed: int = 0, fir_length_m: float = 16.0,
+                 dtype=np.float64):
         self.dx = validate.positive("dx_m", dx_m, "m")
         self.seed = validate.integer("seed", seed, 0, 2 ** 63 - 1)
         n_fir = int(2 * round(0.5 * validate.positive("fir_length_m", fir_length_m, "m") / self.dx)) + 1
@@ -183,17 +187,18 @@ class RoughnessStream:
         nu = np.fft.rfftfreq(n_fft, self.dx)
         amp = np.sqrt(np.asarray(psd_cpm(nu), dtype=float) / (2.0 * self.dx))
         h = np.roll(np.fft.irfft(amp, n_fft), n_fir // 2)[:n_fir] * np.hanning(n_fir + 2)[1:-1]
-        self.fir = h
+        self.dtype = np.dtype(dtype)
+        self.fir = h.astype(self.dtype)
         self.n_fft = n_fft
         self.block = n_fft - n_fir + 1
-        self._h_spec = scipy.fft.rfft(h, n_fft)
+        self._h_spec = scipy.fft.rfft(self.fir, n_fft)
         self._noise_tail = self._noise(-1)[-(n_fir - 1):]
         self._noise_block = 0
-        self._out = np.empty(0)
+        self._out = np.empty(0, self.dtype)
 
     def _noise(self, b: int) -> np.ndarray:
         ss = np.random.SeedSequence(self.seed, spawn_key=(b + 1,))
-        return np.random.default_rng(ss).standard_normal(self.block)
+        return np.random.default_rng(ss).standard_normal(self.block, dtype=self.dtype)
 
     def _produce(self):
         w = np.concatenate([self._noise_tail, self._noise(self._noise_block)])
@@ -207,4 +212,4 @@ class RoughnessStream:
         while self._out.size < n:
             self._produce()
         out, self._out = self._out[:n], self._out[n:]
-        return out
+        return out.astype(np.float64)

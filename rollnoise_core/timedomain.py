@@ -211,7 +211,8 @@ class Simulator:
 
         ss = np.random.SeedSequence(self.seed, spawn_key=(0, self._generation))
         self._generation += 1
-        return RoughnessStream(psd, v / self.fs, seed=int(ss.generate_state(1, np.uint64)[0] >> 1))
+        return RoughnessStream(psd, v / self.fs, seed=int(ss.generate_state(1, np.uint64)[0] >> 1),
+                               dtype=np.float32)
 
     def _contact(self, s: Scenario):
         c_h = s.hertz_constant
