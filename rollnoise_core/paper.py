@@ -34,6 +34,7 @@ class CaseResult:
     td_levels: dict                   # quantity -> dB
     fd_levels: dict
     fd_wheel_rigid_db: np.ndarray     # FD wheel levels with the rigid-mass term (not in the paper)
+    ext_rail_db: np.ndarray           # extended FD rail levels, energy average over the bay
     wheel_h1: tuple                   # (freqs, |H1| of wheel displacement per force)
     pinned_pinned_hz: float
     speed_mps: float
@@ -67,8 +68,11 @@ def run_case(name: str, seconds: float = 20.0, fs_hz: float = 25600.0, seed: int
     _, fd_bands = freqdomain.predict_bands(s, *BANDS_HZ)
     fd_levels = {q: fd_bands[k] for q, (_, _, k) in QUANTITIES.items()}
     fd_rigid = freqdomain.predict_bands(s, *BANDS_HZ, rigid_mass=True)[1]["wheel_acceleration"]
+    ext = [freqdomain.predict_bands(s, *BANDS_HZ, extended=True, x_response_m=x)[1]["rail_acceleration"]
+           for x in np.arange(8) * s.track.spacing_m / 8]
+    ext_rail = 10 * np.log10(np.mean(10 ** (np.array(ext) / 10), axis=0))
     fw, h1, _ = spectra.h1_estimate(-c["contact_force"], c["wheel_displacement"], sim.fs, 1 << 15)
-    return CaseResult(name, sim.fs, f, td_psd, fd_psd, centres, td_levels, fd_levels, fd_rigid,
+    return CaseResult(name, sim.fs, f, td_psd, fd_psd, centres, td_levels, fd_levels, fd_rigid, ext_rail,
                       (fw, np.abs(h1)), track.pinned_pinned_frequency(s.track), s.speed_mps)
 
 
@@ -86,7 +90,12 @@ def claims(results: dict) -> dict:
         lo, hi = band_mask(r.centres, 100, 2000), band_mask(r.centres, 2500, 5000)
         nom = spectra.nominal(r.centres)
         nb = (r.freqs >= 1000) & (r.freqs <= 1600)
+        at = nom == 1250
         out[name] = {
+            "rail_extended_fd_bay_average_minus_fd_at_1250_hz_db": float((r.ext_rail_db - r.fd_levels["rail"])[at][0]),
+            "rail_td_minus_extended_fd_at_1250_hz_db": float((r.td_levels["rail"] - r.ext_rail_db)[at][0]),
+            "rail_td_minus_extended_fd_max_400_630_hz_db": float(
+                (r.td_levels["rail"] - r.ext_rail_db)[band_mask(r.centres, 400, 630)].max()),
             "rail_td_minus_fd_narrowband_max_1000_1600_hz_db":
                 float(np.max(10 * np.log10(r.td_psd["rail"][nb] / r.fd_psd["rail"][nb]))),
             "rail_td_minus_fd_at_1250_hz_db": float(rail[nom == 1250][0]),
@@ -128,7 +137,8 @@ def summary(results: dict) -> dict:
             **{f"{q}_td_db": r.td_levels[q] for q in QUANTITIES},
             **{f"{q}_fd_db": r.fd_levels[q] for q in QUANTITIES},
             **{f"{q}_td_minus_fd_db": r.diff(q) for q in QUANTITIES},
-            "wheel_fd_with_rigid_mass_db": r.fd_wheel_rigid_db}
+            "wheel_fd_with_rigid_mass_db": r.fd_wheel_rigid_db,
+            "rail_extended_fd_bay_average_db": r.ext_rail_db}
     return doc
 
 
