@@ -110,32 +110,12 @@ def build_table(tr: Track, spec: TableSpec, progress=None) -> np.ndarray:
     n_bays = int(np.floor((d + (spec.n_lags - 1) * step) / d)) + 1
     out = np.empty((spec.rows, spec.n_lags))
     for s, x in enumerate(xi):
-        c_left, c_right = _bay_coefficients(pt, x, n_bays)
+        c_left, c_right = pt.bay_coefficients(x, n_bays)
         out[s] = kernels.moving_green_table(np.array([x]), step, d, spec.n_lags, pt.waves.k,
                                             pt.waves.amp, c_left[None], c_right[None], weights, rot)[0]
         if progress:
             progress((s + 1) / spec.rows)
     return out
-
-
-def _bay_coefficients(pt: track.PeriodicTrack, xi: float, n_bays: int):
-    """Amplitudes of the support-reaction waves in bays m = 0..n_bays-1 for a force at xi:
-    ``-K_s A_i L_i(m)`` (waves from supports left of x) and ``-K_s A_i R_i(m)`` (right)."""
-    c = pt.support_coefficients(xi)
-    c_mirror = pt.support_coefficients(pt.spacing - xi)
-    lam, mu, a, ks = pt.lam, pt.mu, pt.waves.amp, pt.ks
-    nf = lam.shape[1]
-    left = np.empty((n_bays, 2, nf), complex)
-    right = np.empty((n_bays, 2, nf), complex)
-    for i in range(2):
-        lsum = c_mirror[0] / (1.0 - lam[i] * mu[0]) + c_mirror[1] / (1.0 - lam[i] * mu[1])
-        for m in range(n_bays):
-            if m > 0:
-                lsum = lam[i] * lsum + c[0] * mu[0] ** (m - 1) + c[1] * mu[1] ** (m - 1)
-            left[m, i] = -ks * a[i] * lsum
-            right[m, i] = -ks * a[i] * (c[0] * mu[0] ** m / (1.0 - lam[i] * mu[0])
-                                        + c[1] * mu[1] ** m / (1.0 - lam[i] * mu[1]))
-    return left, right
 
 
 # ----------------------------------------------------------------------------------------

@@ -235,6 +235,28 @@ class PeriodicTrack:
             out[p] = num / (self.dn[p] * (1.0 - 1.0 / (m * m)))
         return out
 
+    def bay_coefficients(self, xi: float, n_bays: int) -> tuple[np.ndarray, np.ndarray]:
+        """Amplitudes of the support-reaction waves in bays m = 0..n_bays-1 for a force at
+        0 <= xi <= d: the field there is ``sum_j left[m, j] exp(-i k_j eta) + right[m, j]
+        exp(-i k_j (d - eta))`` (eta = x - m d), with ``left = -K_s A_j L_j(m)`` from the supports
+        at or left of x and ``right = -K_s A_j R_j(m)`` from those right of it,
+        ``L_j(m) = sum_{n<=m} lam_j^(m-n) u_n``, ``R_j(m) = sum_{n>m} lam_j^(n-m-1) u_n``.
+        Shapes (n_bays, 2, nf)."""
+        c = self.support_coefficients(xi)
+        c_mirror = self.support_coefficients(self.spacing - xi)
+        lam, mu, a = self.lam, self.mu, self.waves.amp
+        left = np.empty((n_bays, 2, lam.shape[1]), complex)
+        right = np.empty_like(left)
+        for j in range(2):
+            lsum = c_mirror[0] / (1.0 - lam[j] * mu[0]) + c_mirror[1] / (1.0 - lam[j] * mu[1])
+            for m in range(n_bays):
+                if m > 0:
+                    lsum = lam[j] * lsum + c[0] * mu[0] ** (m - 1) + c[1] * mu[1] ** (m - 1)
+                left[m, j] = -self.ks * a[j] * lsum
+                right[m, j] = -self.ks * a[j] * (c[0] * mu[0] ** m / (1.0 - lam[j] * mu[0])
+                                                 + c[1] * mu[1] ** m / (1.0 - lam[j] * mu[1]))
+        return left, right
+
     def receptance(self, x_force: float, x_response: float) -> np.ndarray:
         """Transfer receptance [m/N] for arbitrary force and response positions."""
         d = self.spacing
@@ -244,18 +266,11 @@ class PeriodicTrack:
             xi, x = d - xi, d - x
         m = int(np.floor(x / d))
         eta = x - m * d
-        c = self.support_coefficients(xi)
-        c_mirror = self.support_coefficients(d - xi)
-        lam, mu, k, a = self.lam, self.mu, self.waves.k, self.waves.amp
+        left, right = self.bay_coefficients(xi, m + 1)
+        k = self.waves.k
         total = self.waves.green(x - xi)
         for j in range(2):
-            left = (c_mirror[0] / (1.0 - lam[j] * mu[0]) + c_mirror[1] / (1.0 - lam[j] * mu[1]))
-            for n in range(1, m + 1):
-                left = lam[j] * left + c[0] * mu[0] ** (n - 1) + c[1] * mu[1] ** (n - 1)
-            right = (c[0] * mu[0] ** m / (1.0 - lam[j] * mu[0])
-                     + c[1] * mu[1] ** m / (1.0 - lam[j] * mu[1]))
-            s_j = np.exp(-1j * k[j] * eta) * left + np.exp(-1j * k[j] * (d - eta)) * right
-            total = total - self.ks * a[j] * s_j
+            total = total + left[m, j] * np.exp(-1j * k[j] * eta) + right[m, j] * np.exp(-1j * k[j] * (d - eta))
         return total
 
 
