@@ -80,17 +80,25 @@ def uic60() -> Rail:
     return Rail()
 
 
+class _Spring:
+    """Shared checks of the resilient elements (stiffness [N/m], loss factor, reference
+    frequency of the viscous damping model [Hz])."""
+    label = "spring"
+    max_loss = 2.0
+
+    def __post_init__(self):
+        validate.positive(f"{self.label} stiffness_npm", self.stiffness_npm, "N/m")
+        validate.in_range(f"{self.label} loss_factor", self.loss_factor, 0.0, self.max_loss)
+        validate.positive(f"{self.label} f_ref_hz", self.f_ref_hz, "Hz")
+
+
 @dataclass(frozen=True)
-class Pad:
+class Pad(_Spring):
     """Rail pad: stiffness per rail seat [N/m] and loss factor [-]."""
     stiffness_npm: float
     loss_factor: float = 0.25
     f_ref_hz: float = 500.0
-
-    def __post_init__(self):
-        validate.positive("pad stiffness_npm", self.stiffness_npm, "N/m")
-        validate.in_range("pad loss_factor", self.loss_factor, 0.0, 2.0)
-        validate.positive("pad f_ref_hz", self.f_ref_hz, "Hz")
+    label = "pad"
 
 
 @dataclass(frozen=True)
@@ -103,16 +111,13 @@ class Sleeper:
 
 
 @dataclass(frozen=True)
-class Ballast:
+class Ballast(_Spring):
     """Ballast: stiffness under one half sleeper [N/m] and loss factor [-]."""
     stiffness_npm: float = 50e6
     loss_factor: float = 1.0
     f_ref_hz: float = 100.0
-
-    def __post_init__(self):
-        validate.positive("ballast stiffness_npm", self.stiffness_npm, "N/m")
-        validate.in_range("ballast loss_factor", self.loss_factor, 0.0, 3.0)
-        validate.positive("ballast f_ref_hz", self.f_ref_hz, "Hz")
+    label = "ballast"
+    max_loss = 3.0
 
 
 @dataclass(frozen=True)
