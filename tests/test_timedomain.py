@@ -18,18 +18,18 @@ CHANNELS = [("contact_force", "force", "force"), ("rail_velocity", "velocity", "
             ("wheel_acceleration", "acceleration", "wheel_acceleration")]
 
 
-@pytest.mark.parametrize("name", ["soft-300", "stiff-300"])
-def test_v_to_0_limit_matches_frequency_domain_within_1_db(name):
+@pytest.mark.parametrize("name,fs", [("soft-300", 25600.0), ("stiff-300", 25600.0), ("soft-300", 51200.0)])
+def test_v_to_0_limit_matches_frequency_domain_within_1_db(name, fs):
     """Continuous support, linearised contact, no rotation, stationary contact point (v -> 0
     for the track) with the roughness pulled through at v: TD and FD band levels agree."""
     s = rc.case(name).replace(kinematics="stationary", rotation=False)
-    sim, c = run(s, 20.0, support="continuous", contact_model="linear", seed=3)
+    sim, c = run(s, 20.0, support="continuous", contact_model="linear", seed=3, fs_hz=fs)
     centres = spectra.third_octave_centres(100, 5000)
     _, fd_levels = fd.predict_bands(s, 100, 5000, rigid_mass=True)
     worst = {}
     for ch, quantity, fd_key in CHANNELS:
         x = c[ch] - c[ch].mean()
-        f, p = spectra.welch(x, sim.fs, 8192)
+        f, p = spectra.welch(x, sim.fs, int(8192 * fs / 25600))
         worst[ch] = np.abs(spectra.band_levels(f, p, centres, quantity) - fd_levels[fd_key]).max()
     assert max(worst.values()) < 1.0, worst
 
