@@ -20,16 +20,26 @@ IFACE_BUILD := build/cmake-$(IFACE_DIR)
 IFACE_STAMP := $(VENV)/.rollnoise-interfaces
 IFACE_SRC   := $(IFACE_DIR)/CMakeLists.txt $(IFACE_DIR)/package.xml $(wildcard $(IFACE_DIR)/msg/*.msg)
 
-.PHONY: run fd test bench setup clean interfaces
+.PHONY: run test bench setup clean interfaces fd paper figures
 
 # The virtual sensor: simulator + spectra + record (ROS 2, discovery kept on this
 # machine unless ROS_AUTOMATIC_DISCOVERY_RANGE is set), summary, bag and PNG in bags/.
+# The previous main job (the paper comparison) is `make paper`.
 run: $(STAMP)
 	$(VENV)/bin/rollnoise up --duration $(DURATION) --pacing $(PACING)
 
-# Frequency-domain predictions of the six paper cases (figures and JSON in $(OUT)/fd).
+# the six paper cases in the frequency-domain model (PNG + JSON)
 fd: $(STAMP)
 	$(VENV)/bin/rollnoise predict --case all --out $(OUT)/fd
+
+# the six paper cases in both models: figures + summary.json
+paper: $(STAMP)
+	$(VENV)/bin/rollnoise paper --out $(OUT)/paper
+
+# regenerate the figures shown in README.md
+figures: $(STAMP)
+	$(VENV)/bin/rollnoise predict --case all --out docs/figures/fd
+	$(VENV)/bin/rollnoise paper --out docs/figures/paper
 
 test: $(STAMP)
 	$(VENV)/bin/pytest -q tests

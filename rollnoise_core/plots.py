@@ -39,6 +39,50 @@ def write_atomic(path, data: bytes | str) -> Path:
     return path
 
 
+class NpzStreamWriter:
+    """Write a .npz of ``names`` (one 1-D float64 array each, ``n`` samples) chunk by chunk,
+    with bounded memory: channels go to memory-mapped .npy files in a temporary directory
+    that are zipped (uncompressed, as np.savez does) into the target only on success."""
+
+    def __init__(self, path, names, n: int):
+        self.path, self.names, self.n, self.pos = Path(path), tuple(names), int(n), 0
+        self.extra = {}
+
+    def __enter__(self):
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self.tmp = tempfile.TemporaryDirectory(dir=self.path.parent, prefix=f".{self.path.name}.")
+        self.maps = [np.lib.format.open_memmap(Path(self.tmp.name) / f"{k}.npy", mode="w+",
+                                               dtype=np.float64, shape=(self.n,)) for k in self.names]
+        return self
+
+    def write(self, data: np.ndarray):
+        m = data.shape[1]
+        for arr, row in zip(self.maps, data):
+            arr[self.pos:self.pos + m] = row
+        self.pos += m
+
+    def meta(self, **arrays):
+        self.extra.update(arrays)
+
+    def __exit__(self, exc_type, exc, tb):
+        import zipfile
+        try:
+            if exc_type is None:
+                for arr in self.maps:
+                    arr.flush()
+                for k, v in self.extra.items():
+                    np.save(Path(self.tmp.name) / f"{k}.npy", np.asarray(v))
+                part = self.path.with_name(f".{self.path.name}.part")
+                with zipfile.ZipFile(part, "w", zipfile.ZIP_STORED, allowZip64=True) as z:
+                    for k in list(self.names) + list(self.extra):
+                        z.write(Path(self.tmp.name) / f"{k}.npy", f"{k}.npy")
+                os.replace(part, self.path)
+        finally:
+            del self.maps
+            self.tmp.cleanup()
+        return False
+
+
 def write_json(path, obj) -> Path:
     return write_atomic(path, json.dumps(obj, indent=1, default=_json_default) + "\n")
 
@@ -110,6 +154,26 @@ def fd_overview_figure(results: dict):
         band_axis(ax, next(iter(results.values()))[0])
     axs[0].legend(fontsize=8)
     fig.suptitle("Frequency-domain model (paper eqs. 3-5): six cases")
+    fig.tight_layout()
+    return fig
+
+
+def fd_force_grid_figure(spectra_by_case: dict):
+    """Narrowband FD contact-force spectra of several cases, one panel each."""
+    names = list(spectra_by_case)
+    cols = 3
+    rows = -(-len(names) // cols)
+    fig, axs = plt.subplots(rows, cols, figsize=(15, 4 * rows), sharex=True, sharey=True, squeeze=False)
+    for ax, name in zip(axs.ravel(), names):
+        f, p = spectra_by_case[name]
+        ax.semilogx(f[p > 0], 10 * np.log10(p[p > 0]))
+        ax.set_title(name)
+        ax.grid(True, which="both", alpha=0.3)
+    for ax in axs[-1]:
+        ax.set_xlabel("frequency [Hz]")
+    for ax in axs[:, 0]:
+        ax.set_ylabel("force PSD [dB re 1 N²/Hz]")
+    fig.suptitle("Frequency-domain contact force spectra (paper eqs. 3-5)")
     fig.tight_layout()
     return fig
 

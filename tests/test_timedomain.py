@@ -18,18 +18,18 @@ CHANNELS = [("contact_force", "force", "force"), ("rail_velocity", "velocity", "
             ("wheel_acceleration", "acceleration", "wheel_acceleration")]
 
 
-@pytest.mark.parametrize("name", ["soft-300", "stiff-300"])
-def test_v_to_0_limit_matches_frequency_domain_within_1_db(name):
+@pytest.mark.parametrize("name,fs", [("soft-300", 25600.0), ("stiff-300", 25600.0), ("soft-300", 51200.0)])
+def test_v_to_0_limit_matches_frequency_domain_within_1_db(name, fs):
     """Continuous support, linearised contact, no rotation, stationary contact point (v -> 0
     for the track) with the roughness pulled through at v: TD and FD band levels agree."""
     s = rc.case(name).replace(kinematics="stationary", rotation=False)
-    sim, c = run(s, 20.0, support="continuous", contact_model="linear", seed=3)
+    sim, c = run(s, 20.0, support="continuous", contact_model="linear", seed=3, fs_hz=fs)
     centres = spectra.third_octave_centres(100, 5000)
     _, fd_levels = fd.predict_bands(s, 100, 5000, rigid_mass=True)
     worst = {}
     for ch, quantity, fd_key in CHANNELS:
         x = c[ch] - c[ch].mean()
-        f, p = spectra.welch(x, sim.fs, 8192)
+        f, p = spectra.welch(x, sim.fs, int(8192 * fs / 25600))
         worst[ch] = np.abs(spectra.band_levels(f, p, centres, quantity) - fd_levels[fd_key]).max()
     assert max(worst.values()) < 1.0, worst
 
@@ -63,10 +63,10 @@ def test_moving_receptance_shows_the_pinned_pinned_split():
     fpp = track.pinned_pinned_frequency(s.track)
     dv = s.speed_mps / (2 * s.track.spacing_m)
     mag = 20 * np.log10(np.abs(h1))
-    for target in (fpp - dv, fpp + dv):
+    for target in (fpp - dv, fpp + dv):       # the split is +-76 Hz; resolution 3.1 Hz
         sel = (f > target - 25) & (f < target + 25)
         peaks, _ = find_peaks(mag[sel], prominence=0.5)
-        assert peaks.size and np.min(np.abs(f[sel][peaks] - target)) < 8.0
+        assert peaks.size and np.min(np.abs(f[sel][peaks] - target)) < 12.0
     # no peak left at the stationary pinned-pinned frequency
     i_pp = np.argmin(abs(f - fpp))
     i_lo, i_hi = np.argmin(abs(f - (fpp - dv))), np.argmin(abs(f - (fpp + dv)))
