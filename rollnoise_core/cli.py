@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import CASE_NAMES, case, freqdomain, plots, spectra, track, validate
+from . import CASE_NAMES, case, fileio, freqdomain, plots, spectra, track, validate
 from .damping import MODELS, Damping
 
 
@@ -84,14 +84,14 @@ def cmd_predict(args):
         for png in ([Path(args.out) / f"{name}.png"] if args.out else []) + ([args.plot] if args.plot else []):
             plots.save_figure(plots.fd_case_figure(name, freqs, res.psd("force"), centres, levels), png)
         if args.out:
-            plots.write_json(Path(args.out) / f"{name}.json", doc)
+            fileio.write_json(Path(args.out) / f"{name}.json", doc)
         if args.json:
-            plots.write_json(args.json, doc)
+            fileio.write_json(args.json, doc)
         _print_levels(name, centres, levels)
     if args.out and len(names) > 1:
         plots.save_figure(plots.fd_overview_figure(results), Path(args.out) / "fd_overview.png")
         plots.save_figure(plots.fd_force_grid_figure(force), Path(args.out) / "fd_force_spectra.png")
-        plots.write_json(Path(args.out) / "summary.json", docs)
+        fileio.write_json(Path(args.out) / "summary.json", docs)
         print(f"wrote {len(names)} cases to {args.out}/")
 
 
@@ -121,7 +121,7 @@ def cmd_receptance(args):
            "pinned_pinned_hz": track.pinned_pinned_frequency(tr), "freqs_hz": freqs,
            "receptance_m_per_n": {k: {"real": v.real, "imag": v.imag} for k, v in curves.items()}}
     if args.json:
-        plots.write_json(args.json, doc)
+        fileio.write_json(args.json, doc)
     if args.plot:
         plots.save_figure(plots.receptance_figure(
             freqs, curves, f"rail receptance, force at {xf:g} m, response at {xr:g} m (d = {tr.spacing_m:g} m)"),
@@ -161,7 +161,7 @@ def cmd_simulate(args):
                     progress=Progress("rail table"))
     n_total = int(round(seconds * sim.fs))
     bar = Progress(f"simulating {seconds:g} s of {s.name}")
-    with plots.NpzStreamWriter(out, sim.names, n_total) as writer:
+    with fileio.NpzStreamWriter(out, sim.names, n_total) as writer:
         done = 0
         while done < n_total:
             c = sim.step(min(chunk, n_total - done))

@@ -101,26 +101,49 @@ def _scatter(ring, h, table, rows, ca, cb, lo, hi):
            ca[3], table[rows[3], g + lo - 3:g + hi - 3], cb[3], table[rows[3] + 1, g + lo - 3:g + hi - 3])
 
 
+@njit(cache=True, fastmath={"contract", "reassoc"})
+def _advance_modes(z_re, z_im, m_re, m_im, z_coef, f):
+    """z_l <- exp(p_l dt) (z_l + f); returns sum_l z_coef_l Im(exp(p_l dt) z_l) of the new states
+    (the part of the next modal prediction known before the next force). Reassociation lets
+    the sum vectorise; the order is fixed, so results still repeat bit for bit."""
+    a = 0.0
+    for l in range(z_re.size):
+        zr = z_re[l] + f
+        zi = z_im[l]
+        nr = m_re[l] * zr - m_im[l] * zi
+        ni = m_re[l] * zi + m_im[l] * zr
+        z_re[l] = nr
+        z_im[l] = ni
+        a += z_coef[l] * (m_re[l] * ni + m_im[l] * nr)
+    return a
+
+
 @njit(cache=True, inline="always")
-def _solve(model, d_pred, c0, c_h, k_h, delta0, p0, delta_prev):
-    """Contact force and compression on the current sample (see run_contact)."""
+def _solve(model, d_pred, c0, c_h, k_h, delta0, p0, u_prev, d_prev, g_prev):
+    """Contact force, compression and the Newton state (u, d_pred, du/d d_pred) of the current
+    sample (see run_contact). The start value extrapolates the previous solution along its
+    tangent, u_prev + g_prev (d_pred - d_prev), so that one or two steps usually suffice."""
     if model == 1.0:
         f = (p0 + k_h * (d_pred - delta0)) / (1.0 + k_h * c0)
-        return f, d_pred - c0 * f
+        return f, d_pred - c0 * f, 0.0, d_pred, 0.0
     if d_pred <= 0.0:
-        return 0.0, d_pred
+        return 0.0, d_pred, 0.0, d_pred, 0.0
     # Newton on u = sqrt(delta): u^2 + c0 C_H u^3 = d_pred (convex in u > 0)
     a = c0 * c_h
-    u = np.sqrt(delta_prev) if 0.0 < delta_prev < d_pred else np.sqrt(d_pred)
+    u = u_prev + g_prev * (d_pred - d_prev)
+    if not (0.0 < u * u < d_pred):
+        u = np.sqrt(d_pred)
+    g = 0.0
     for _ in range(60):
-        du = (u * u * (1.0 + a * u) - d_pred) / (u * (2.0 + 3.0 * a * u))
+        g = 1.0 / (u * (2.0 + 3.0 * a * u))
+        du = (u * u * (1.0 + a * u) - d_pred) * g
         if du >= u:
             u = 0.5 * u
             continue
         u -= du
-        if abs(du) <= 1e-8 * u:        # quadratic convergence: the error left is ~1e-16 u
+        if abs(du) <= 1e-7 * u:        # quadratic convergence: the error left is ~1e-14 u
             break
-    return c_h * u * u * u, u * u
+    return c_h * u * u * u, u * u, u, d_pred, g
 
 
 @njit(cache=True)
@@ -150,9 +173,9 @@ def run_contact(phase_bin, rough, blend, table, hbar, ring, head_arr, z_re, z_im
     The wheel's instantaneous compliance ``c_wheel`` restores the static (alias-free) gain
     that impulse invariance misses; ``y_w_const = c_rigid P0`` is its share from the preload.
 
-    Contact: ``contact = [model, C_H, k_H, delta0, delta_ref, P0, delta_prev, carry, c_wheel,
-    y_w_const, y_modes, a_modes]`` (the last two carry the wheel's predictions between calls, so
-    that the arithmetic does not depend on where calls start) with model 0 = Hertz with loss of contact (``delta + c C_H delta^1.5 =
+    Contact: ``contact = [model, C_H, k_H, delta0, delta_ref, P0, u_prev, carry, c_wheel,
+    y_w_const, y_modes, a_modes, d_prev, g_prev]`` (the wheel predictions and the Newton state
+    are carried between calls, so that the arithmetic does not depend on where calls start) with model 0 = Hertz with loss of contact (``delta + c C_H delta^1.5 =
     delta_pred``, ``c = c0 + c_wheel``, solved by Newton in ``u = sqrt(delta)`` on the current
     sample), 1 = linearised about the preload.
     Returns the number of samples without contact.
@@ -161,7 +184,8 @@ def run_contact(phase_bin, rough, blend, table, hbar, ring, head_arr, z_re, z_im
     block = ring.size - n_lags - GROUP
     head = head_arr[0]
     model, c_h, k_h, delta0, delta_ref, p0 = contact[0], contact[1], contact[2], contact[3], contact[4], contact[5]
-    delta_prev, carry, c_wheel, y_w_const = contact[6], contact[7], contact[8], contact[9]
+    carry, c_wheel, y_w_const = contact[7], contact[8], contact[9]
+    u_prev, d_prev, g_prev = contact[6], contact[12], contact[13]
     n_modes = z_re.size
     b_wheel = 0.0                                   # d y_modes(n+1) / d F[n]
     for l in range(n_modes):
@@ -196,10 +220,10 @@ def run_contact(phase_bin, rough, blend, table, hbar, ring, head_arr, z_re, z_im
                     y_pred += fs[j] * (wa[j] * table[rows[j], lag] + wb[j] * table[rows[j] + 1, lag])
             y_w = rigid_scale * rig_b - y_modes + y_w_const
             d_pred = delta_ref + y_w - y_pred + rough[i]
-            f, delta = _solve(model, d_pred, c0 + c_wheel, c_h, k_h, delta0, p0, delta_prev)
+            f, delta, u_prev, d_prev, g_prev = _solve(model, d_pred, c0 + c_wheel, c_h, k_h, delta0, p0,
+                                                      u_prev, d_prev, g_prev)
             if f == 0.0 and model == 0.0:
                 lost += 1
-            delta_prev = delta
             fs[k] = f
             out_force[i] = f
             out_rail[i] = y_pred + c0 * f
@@ -214,15 +238,7 @@ def run_contact(phase_bin, rough, blend, table, hbar, ring, head_arr, z_re, z_im
             y_modes = a_modes + b_wheel * f
             rig_a += p0 - f
             rig_b += rig_a
-            a_modes = 0.0                           # advance the modes; A for the next sample
-            for l in range(n_modes):
-                zr = z_re[l] + f
-                zi = z_im[l]
-                nr = m_re[l] * zr - m_im[l] * zi
-                ni = m_re[l] * zi + m_im[l] * zr
-                z_re[l] = nr
-                z_im[l] = ni
-                a_modes += z_coef[l] * (m_re[l] * ni + m_im[l] * nr)
+            a_modes = _advance_modes(z_re, z_im, m_re, m_im, z_coef, f)
         if not ramp:
             # ring[head + G + p] += sum_k F_k row_k[G + p - k] for p >= 0; lags already used
             # are skipped (p = 0 lacks the last sample: its lag 1 is the carry); the zero
@@ -242,7 +258,7 @@ def run_contact(phase_bin, rough, blend, table, hbar, ring, head_arr, z_re, z_im
             head = 0
     head_arr[0] = head
     rigid[0], rigid[1] = rig_a, rig_b
-    contact[6] = delta_prev
+    contact[6], contact[12], contact[13] = u_prev, d_prev, g_prev
     contact[7] = carry
     contact[10] = y_modes
     contact[11] = a_modes

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import CASE_NAMES, case, freqdomain, plots, spectra, track, wheel
+from . import CASE_NAMES, case, fileio, freqdomain, plots, spectra, track, wheel
 from .chunk import Chunk
 from .timedomain import Simulator
 
@@ -237,7 +237,7 @@ def write(results: dict, out: Path) -> dict:
     if all(n in results for n in ("stiff-200", "stiff-300", "stiff-400")):
         plots.save_figure(wheel_split_figure(results), out / "wheel_splitting.png")
     doc = summary(results)
-    plots.write_json(out / "summary.json", doc)
+    fileio.write_json(out / "summary.json", doc)
     return doc
 
 

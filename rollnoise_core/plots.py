@@ -1,9 +1,7 @@
-"""Figures (matplotlib, Agg backend) and atomic file output."""
+"""Figures (matplotlib, Agg backend), written atomically."""
 from __future__ import annotations
 
-import json
 import os
-import tempfile
 from pathlib import Path
 
 import matplotlib
@@ -13,6 +11,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from . import spectra  # noqa: E402
+from .fileio import _temp_file  # noqa: E402
 
 LEVEL_LABELS = {
     "force": "contact force [dB re 1 N]",
@@ -23,85 +22,13 @@ LEVEL_LABELS = {
 }
 
 
-def write_atomic(path, data: bytes | str) -> Path:
-    """Write a whole file or nothing: a temporary file in the same directory, then rename."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    mode = "wb" if isinstance(data, bytes) else "w"
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, mode) as fh:
-            fh.write(data)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
-
-
-class NpzStreamWriter:
-    """Write a .npz of ``names`` (one 1-D float64 array each, ``n`` samples) chunk by chunk,
-    with bounded memory: channels go to memory-mapped .npy files in a temporary directory
-    that are zipped (uncompressed, as np.savez does) into the target only on success."""
-
-    def __init__(self, path, names, n: int):
-        self.path, self.names, self.n, self.pos = Path(path), tuple(names), int(n), 0
-        self.extra = {}
-
-    def __enter__(self):
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        self.tmp = tempfile.TemporaryDirectory(dir=self.path.parent, prefix=f".{self.path.name}.")
-        self.maps = [np.lib.format.open_memmap(Path(self.tmp.name) / f"{k}.npy", mode="w+",
-                                               dtype=np.float64, shape=(self.n,)) for k in self.names]
-        return self
-
-    def write(self, data: np.ndarray):
-        m = data.shape[1]
-        for arr, row in zip(self.maps, data):
-            arr[self.pos:self.pos + m] = row
-        self.pos += m
-
-    def meta(self, **arrays):
-        self.extra.update(arrays)
-
-    def __exit__(self, exc_type, exc, tb):
-        import zipfile
-        try:
-            if exc_type is None:
-                for arr in self.maps:
-                    arr.flush()
-                for k, v in self.extra.items():
-                    np.save(Path(self.tmp.name) / f"{k}.npy", np.asarray(v))
-                part = self.path.with_name(f".{self.path.name}.part")
-                with zipfile.ZipFile(part, "w", zipfile.ZIP_STORED, allowZip64=True) as z:
-                    for k in list(self.names) + list(self.extra):
-                        z.write(Path(self.tmp.name) / f"{k}.npy", f"{k}.npy")
-                os.replace(part, self.path)
-        finally:
-            del self.maps
-            self.tmp.cleanup()
-        return False
-
-
-def write_json(path, obj) -> Path:
-    return write_atomic(path, json.dumps(obj, indent=1, default=_json_default) + "\n")
-
-
-def _json_default(x):
-    if isinstance(x, np.ndarray):
-        return x.tolist()
-    if isinstance(x, (np.floating, np.integer)):
-        return x.item()
-    raise TypeError(f"not JSON serialisable: {type(x).__name__}")
-
-
 def save_figure(fig, path) -> Path:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=path.suffix or ".png")
+    fd, tmp = _temp_file(path.with_suffix(path.suffix or ".png"))
     os.close(fd)
     try:
-        fig.savefig(tmp, dpi=110)
+        fig.savefig(tmp, dpi=110, format=(path.suffix or ".png").lstrip("."))
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)

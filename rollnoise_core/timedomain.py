@@ -224,7 +224,7 @@ class Simulator:
         self.scenario = s
         self._table(s)
         self._wheel(s)
-        self._contact_arr = np.zeros(12)
+        self._contact_arr = np.zeros(14)
         self._contact(s)
         p0 = s.preload_n
         # static equilibrium on the bay-averaged track: ring = contributions of an infinite
@@ -244,7 +244,9 @@ class Simulator:
         y_r0 = self._ring[0] + self._contact_arr[7] + self._hbar[0] * p0
         y_w0 = -np.sum(self._z_coef * self._z_im) + self._c_rigid * p0 - self._c_wheel * p0
         self._contact_arr[4] = s.static_compression - (y_w0 - y_r0)      # delta_ref
-        self._contact_arr[6] = s.static_compression
+        self._contact_arr[6] = np.sqrt(s.static_compression)          # Newton state: u, d, du/dd
+        self._contact_arr[12] = s.static_compression * (1.0 + (self._hbar[0] + self._c_wheel) * s.contact_stiffness / 1.5)
+        self._contact_arr[13] = 0.0
         self._stream = self._roughness_stream(s)
         self._fade = None                    # (old stream, samples done, samples total)
         self._gain = 1.0                     # roughness gain relative to the stream design

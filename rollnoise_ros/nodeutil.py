@@ -164,28 +164,3 @@ def run(prog: str, node_class, argv=None) -> int:
             node.destroy_node()
         rclpy.try_shutdown()
 
-
-def write_json_atomic(path, obj) -> None:
-    """Write ``obj`` as JSON to ``path`` all at once (temporary file + rename)."""
-    import json
-    import os
-    import tempfile
-
-    path = os.fspath(path)
-    directory = os.path.dirname(os.path.abspath(path))
-    os.makedirs(directory, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=directory, prefix=".tmp-", suffix=".json")
-    try:
-        with os.fdopen(fd, "w") as f:
-            json.dump(obj, f, indent=1)
-            f.write("\n")
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # mkstemp creates 0600
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise

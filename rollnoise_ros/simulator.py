@@ -57,6 +57,7 @@ from rclpy.duration import Duration  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
 
+from rollnoise_core import fileio  # noqa: E402
 from rollnoise_core.scenario import from_parameters  # noqa: E402
 from rollnoise_core.timedomain import Simulator  # noqa: E402
 from rollnoise_interfaces.msg import Scenario as ScenarioMsg  # noqa: E402
@@ -499,7 +500,7 @@ class SimulatorNode(ParamNode):
         self._worker.join(5)
         s = self.stats()
         if self.p["summary_json"]:
-            nodeutil.write_json_atomic(self.p["summary_json"], s)
+            fileio.write_json(self.p["summary_json"], s)
         if self.error:
             import sys
 

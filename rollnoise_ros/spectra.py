@@ -41,7 +41,7 @@ import time  # noqa: E402
 import numpy as np  # noqa: E402
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue  # noqa: E402
 
-from rollnoise_core import freqdomain, spectra  # noqa: E402
+from rollnoise_core import fileio, freqdomain, spectra  # noqa: E402
 from rollnoise_core.scenario import Scenario  # noqa: E402
 from rollnoise_interfaces.msg import Scenario as ScenarioMsg  # noqa: E402
 from rollnoise_interfaces.msg import Spectrum, VibrationChunk  # noqa: E402
@@ -294,7 +294,7 @@ class SpectraNode(ParamNode):
         self._publish()  # the state after the drain
         if self.p["summary_json"]:
             v, scen = self.book.latest()
-            nodeutil.write_json_atomic(self.p["summary_json"], {
+            fileio.write_json(self.p["summary_json"], {
                 "channels": self.final,
                 "chunks_received": self.received,
                 "gaps": self.book.gaps,

@@ -264,9 +264,9 @@ def cmd_up(a) -> int:
     summary = summarize(out, sim_json, spec_json, wall, png)
     shutil.rmtree(work, ignore_errors=True)
     if a.summary_json:
-        from rollnoise_ros.nodeutil import write_json_atomic
+        from rollnoise_core.fileio import write_json
 
-        write_json_atomic(a.summary_json, summary)
+        write_json(a.summary_json, summary)
     print_summary(summary)
     return 0 if summary["lost_chunks"] == 0 else 1
 

@@ -81,10 +81,10 @@ def test_cli_exit_code_from_a_real_process(tmp_path):
 
 
 def test_failed_write_leaves_no_partial_file(tmp_path):
-    from rollnoise_core import plots
+    from rollnoise_core import fileio
     target = tmp_path / "out.json"
-    plots.write_json(target, {"a": 1})
+    fileio.write_json(target, {"a": 1})
     with pytest.raises(TypeError):
-        plots.write_json(target, {"a": object()})
+        fileio.write_json(target, {"a": object()})
     assert target.read_text().strip().endswith("}") and "object" not in target.read_text()
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out.json"]
