@@ -2,9 +2,9 @@ rosbag2_bagfile_information:
   version: 9
   storage_identifier: mcap
   duration:
-    nanoseconds: 3999785672
+    nanoseconds: 3999922109
   starting_time:
-    nanoseconds_since_epoch: 1797277774334336240
+    nanoseconds_since_epoch: 1797278497001094810
   message_count: 301
   topics_with_message_count:
   - topic_metadata:
@@ -102,9 +102,9 @@ rosbag2_bagfile_information:
   files:
   - path: sample_0.mcap
     starting_time:
-      nanoseconds_since_epoch: 1797277774334336240
+      nanoseconds_since_epoch: 1797278497001094810
     duration:
-      nanoseconds: 3999785672
+      nanoseconds: 3999922109
     message_count: 301
   custom_data:
     recorder: rollnoise_ros.record
