@@ -20,18 +20,11 @@ class Chunk:
     def n_samples(self) -> int:
         return self.data.shape[1]
 
-    @property
-    def t0_s(self) -> float:
-        return self.first_sample_index / self.fs_hz
-
     def __getitem__(self, name: str) -> np.ndarray:
         try:
             return self.data[self.names.index(name)]
         except ValueError:
             raise KeyError(f"channel {name!r}: not in {', '.join(self.names)}") from None
-
-    def unit(self, name: str) -> str:
-        return self.units[self.names.index(name)]
 
     @staticmethod
     def concatenate(chunks) -> "Chunk":

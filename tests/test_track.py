@@ -108,6 +108,13 @@ def test_pinned_pinned_frequency_against_timoshenko_formula(d):
     assert track.pinned_pinned_formula(tr.rail, d, "euler-bernoulli") > 1.25 * f_formula
 
 
+def test_spacing_for_a_target_pinned_pinned_frequency():
+    tr = track.Track(pad=track.Pad(100e6))
+    d = track.spacing_for_pinned_pinned(tr, 1250.0)
+    assert 0.54 < d < 0.55 and abs(d - PAPER_SPACING_M) < 2e-3     # how the preset was chosen
+    assert abs(track.pinned_pinned_frequency(tr.with_(spacing_m=d)) - 1250.0) < 0.5
+
+
 def test_paper_spacing_puts_pinned_pinned_at_1250_hz():
     for pad in (100e6, 1000e6):
         f = track.pinned_pinned_frequency(track.Track(pad=track.Pad(pad), spacing_m=PAPER_SPACING_M))
