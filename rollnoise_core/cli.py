@@ -14,6 +14,7 @@ import numpy as np
 
 from . import CASE_NAMES, case, fileio, freqdomain, plots, spectra, track, validate
 from .damping import MODELS, Damping
+from .scenario import from_parameters
 
 
 class UsageError(Exception):
@@ -26,13 +27,11 @@ class _Parser(argparse.ArgumentParser):
 
 
 def _scenario(args, name):
-    s = case(name)
-    changes = {}
+    s = from_parameters(name, roughness_offset_db=getattr(args, "roughness_offset_db", None),
+                        pad_stiffness_npm=getattr(args, "pad_stiffness", None))
     if getattr(args, "damping", None):
-        changes["track"] = s.track.with_(damping=Damping(args.damping))
-    if getattr(args, "roughness_offset_db", None) is not None:
-        changes["roughness_offset_db"] = args.roughness_offset_db
-    return s.replace(**changes) if changes else s
+        s = s.replace(track=s.track.with_(damping=Damping(args.damping)))
+    return s
 
 
 def _fd_options(args) -> dict:
@@ -107,8 +106,6 @@ def cmd_receptance(args):
     tr = s.track
     if args.spacing is not None:
         tr = tr.with_(spacing_m=args.spacing)
-    if args.pad_stiffness is not None:
-        tr = tr.with_(pad=tr.pad.__class__(args.pad_stiffness, tr.pad.loss_factor, tr.pad.f_ref_hz))
     f_lo, f_hi = _band_limits(args)
     n = validate.integer("--points", args.points, 2, 200000)
     freqs = np.geomspace(f_lo, f_hi, n)

@@ -25,7 +25,7 @@ LEVEL_LABELS = {
 def save_figure(fig, path) -> Path:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = _temp_file(path.with_suffix(path.suffix or ".png"))
+    fd, tmp = _temp_file(path)
     os.close(fd)
     try:
         fig.savefig(tmp, dpi=110, format=(path.suffix or ".png").lstrip("."))

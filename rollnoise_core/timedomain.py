@@ -244,9 +244,10 @@ class Simulator:
         y_r0 = self._ring[0] + self._contact_arr[7] + self._hbar[0] * p0
         y_w0 = -np.sum(self._z_coef * self._z_im) + self._c_rigid * p0 - self._c_wheel * p0
         self._contact_arr[4] = s.static_compression - (y_w0 - y_r0)      # delta_ref
-        self._contact_arr[6] = np.sqrt(s.static_compression)          # Newton state: u, d, du/dd
-        self._contact_arr[12] = s.static_compression * (1.0 + (self._hbar[0] + self._c_wheel) * s.contact_stiffness / 1.5)
-        self._contact_arr[13] = 0.0
+        # Newton state (u, d_pred, du/d d_pred): with a zero slope the first start value is
+        # u0 = sqrt(delta0) itself, whatever d_pred was
+        self._contact_arr[6] = np.sqrt(s.static_compression)
+        self._contact_arr[12:14] = 0.0
         self._stream = self._roughness_stream(s)
         self._fade = None                    # (old stream, samples done, samples total)
         self._gain = 1.0                     # roughness gain relative to the stream design

@@ -221,7 +221,7 @@ def test_roughness_level_change_is_ramped_not_stepped():
     sim.step(30000)
     sim.set_scenario(s.replace(roughness_offset_db=0.0))
     r = sim.step(20000)["roughness"]
-    quiet, loud = r[:4].std(), r[-5000:].std()
+    loud = r[-5000:].std()
     assert loud / np.std(Simulator(s, seed=3).step(30000)["roughness"][-5000:]) == pytest.approx(10 ** 0.5, rel=0.15)
     assert np.abs(np.diff(r)).max() < 20 * np.abs(np.diff(r[-5000:])).mean()
 
