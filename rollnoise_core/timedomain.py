@@ -61,6 +61,7 @@ from .defects import DefectInput, GroundTruthEvent
 from .roughness import RoughnessStream
 from .scenario import Scenario
 from .sensors import WHEELSET_QUANTITIES, MeasurementChain
+from .span import Span
 from .trackside import TracksideStage
 
 QUANTITIES = WHEELSET_QUANTITIES
@@ -962,8 +963,32 @@ class Simulator:
         """Index of the next sample :meth:`step` will return."""
         return self._out_index
 
+    def advance(self, n: int) -> Span:
+        """The one way to drive the simulator: the next ``n`` samples of the wheelset channels
+        with everything the output stages completed meanwhile (:class:`~rollnoise_core.span.Span`:
+        chunk, trackside and measured streams, ground-truth events, track positions)."""
+        chunk = self.step(n)
+        return Span(
+            chunk,
+            self.take_streams(),
+            tuple(self.take_events()),
+            self.track_positions(chunk.first_sample_index),
+        )
+
+    def spans(self, n_samples: int, chunk_size: int):
+        """Yield :meth:`advance` spans of ``chunk_size`` samples (the last one shorter) until
+        ``n_samples`` more samples have been produced."""
+        n_total = validate.integer("n_samples", n_samples, 0, 1 << 62)
+        size = validate.integer("chunk_size", chunk_size, 1, 1 << 24)
+        done = 0
+        while done < n_total:
+            span = self.advance(min(size, n_total - done))
+            done += span.n_samples
+            yield span
+
     def step(self, n: int) -> Chunk:
-        """The next ``n`` samples."""
+        """The next ``n`` samples of the wheelset channels only (the output stages keep their
+        results for :meth:`take_streams`; :meth:`advance` returns both)."""
         n = validate.integer("n", n, 1, 1 << 24)
         need = self._out_index + n + LOOKAHEAD - self._eng_index
         if need > 0:  # the engine runs in whole blocks, whatever n is
