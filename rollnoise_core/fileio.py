@@ -4,6 +4,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import tempfile
@@ -84,19 +85,38 @@ def check_output(name: str, path, directory: bool = False) -> Path:
     return p
 
 
-def write_atomic(path, data: bytes | str) -> Path:
-    """Write a whole file or nothing: a temporary file in the same directory, then rename."""
+@contextlib.contextmanager
+def atomic_path(path, fsync: bool = False):
+    """The one way an output file is written: yields a new temporary path beside ``path``
+    (created empty, ordinary permissions) for the caller to write; on a normal exit it is
+    renamed over ``path`` (after an fsync of the file and its directory when ``fsync``), on
+    an exception removed, so ``path`` holds the old file or the whole new one, never a part."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    mode = "wb" if isinstance(data, bytes) else "w"
     fd, tmp = _temp_file(path)
+    os.close(fd)
     try:
-        with os.fdopen(fd, mode) as fh:
-            fh.write(data)
+        yield tmp
+        if fsync:
+            with open(tmp, "rb+") as fh:
+                os.fsync(fh.fileno())
         os.replace(tmp, path)
+        if fsync:
+            dfd = os.open(path.parent, os.O_RDONLY)
+            try:
+                os.fsync(dfd)
+            finally:
+                os.close(dfd)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
+
+
+def write_atomic(path, data: bytes | str) -> Path:
+    """Write a whole file or nothing (:func:`atomic_path`)."""
+    path = Path(path)
+    with atomic_path(path) as tmp:
+        Path(tmp).write_bytes(data) if isinstance(data, bytes) else Path(tmp).write_text(data)
     return path
 
 
