@@ -25,7 +25,7 @@ TF_DIR      := ros_vendor/tf2_msgs
 TF_BUILD    := build/cmake-tf2_msgs
 TF_STAMP    := $(VENV)/.rollnoise-tf2-msgs
 
-.PHONY: run test lint boundscheck bench setup clean interfaces fd paper figures
+.PHONY: run test test-fast lint boundscheck bench setup clean interfaces fd paper figures
 
 # The virtual sensor: simulator + spectra + record (ROS 2, discovery kept on this
 # machine unless ROS_AUTOMATIC_DISCOVERY_RANGE is set), summary, bag and PNG in bags/.
@@ -48,9 +48,17 @@ figures: $(STAMP)
 
 # lint (ruff: rules and formatting in pyproject.toml), the numba kernels once with bounds
 # checking (own numba cache, so that the checked builds never mix with the fast ones), then
-# the whole suite
+# the whole suite: everything not marked `serial` on 2 pytest-xdist workers (each with its own
+# ROS domain, tests/ros/ros_helpers.py), then the serial tests alone (stopped and killed
+# processes, the sweep cluster, real-time pacing: pyproject.toml's markers).
+# --dist loadfile keeps a module's tests on one worker (they share its module-level runs).
 test: lint boundscheck
-	$(VENV)/bin/pytest -q tests
+	$(VENV)/bin/pytest -q -n 2 --dist loadfile -m "not serial" tests
+	$(VENV)/bin/pytest -q -m serial tests
+
+# the core alone (no ROS, nothing slow), in parallel: a quick check while developing
+test-fast: $(STAMP)
+	$(VENV)/bin/pytest -q -n 2 -m "not ros and not slow and not serial" tests
 
 boundscheck: $(STAMP)
 	NUMBA_BOUNDSCHECK=1 NUMBA_CACHE_DIR=$(abspath build/numba-boundscheck) $(VENV)/bin/pytest -q -m kernels tests

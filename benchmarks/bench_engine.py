@@ -56,12 +56,12 @@ def axpy_ns_per_tap(n_lags: int) -> float:
 def runner(scenario, fs_hz: float, engine: str = "harmonic"):
     """A simulator past its start-up and a function timing 4 chunks of it [ns/sample]."""
     sim = Simulator(scenario, fs_hz=fs_hz, seed=1, engine=engine)
-    sim.step(int(0.3 * fs_hz))
+    sim.advance(int(0.3 * fs_hz))
 
     def run() -> float:
         t0 = time.perf_counter()
         for _ in range(4):
-            sim.step(CHUNK)
+            sim.advance(CHUNK)
         return (time.perf_counter() - t0) / (4 * CHUNK) * 1e9
 
     return sim, run
@@ -134,7 +134,7 @@ def long_run(seconds: float, segments: int = 6):
     for _ in range(segments):
         t0 = time.perf_counter()
         for _ in range(per):
-            sim.step(CHUNK)
+            sim.advance(CHUNK)
         costs.append((time.perf_counter() - t0) / (per * CHUNK) * 1e9)
     print("  ns per sample per segment:", " ".join(f"{c:.0f}" for c in costs))
     print(f"  last / first segment: {costs[-1] / costs[0]:.2f}; max / min: {max(costs) / min(costs):.2f}")
@@ -174,7 +174,7 @@ def warm_start_s() -> float:
     code = (
         "import time; t0 = time.perf_counter(); import rollnoise_core as rc; "
         "from rollnoise_core.timedomain import Simulator; "
-        "s = Simulator(rc.case('soft-300')); s.step(1024); print(time.perf_counter() - t0)"
+        "s = Simulator(rc.case('soft-300')); s.advance(1024).chunk; print(time.perf_counter() - t0)"
     )
     subprocess.run([sys.executable, "-c", code], check=True, capture_output=True)  # fills caches
     return min(

@@ -48,7 +48,7 @@ def main() -> int:
         t_sim = t_mic = 0.0
         for i in range(0, n, chunk):
             a = time.perf_counter()
-            chunks = [sim.step(min(chunk, n - i)) for sim in sims]
+            chunks = [sim.advance(min(chunk, n - i)).chunk for sim in sims]
             b = time.perf_counter()
             stage.push(chunks)
             t_mic += time.perf_counter() - b

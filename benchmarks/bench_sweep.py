@@ -97,10 +97,8 @@ def main():
         for _ in range(3):
             t = time.perf_counter()
             sim = Simulator(spec.scenario, fs_hz=o.fs_hz, seed=0, ramp_s=o.ramp_s, f_max_hz=o.f_max_hz)
-            done = 0
-            while done < o.n_samples:
-                done += sim.step(min(o.chunk_size, o.n_samples - done)).n_samples
-                sim.take_streams()
+            for _ in sim.spans(o.n_samples, o.chunk_size):
+                pass
             bare.append(time.perf_counter() - t)
         t_direct, t_bare = min(direct), min(bare)
         print(

@@ -71,8 +71,7 @@ def passage_costs(repeats: int) -> dict:
             costs, inside = {}, None
             for k, sim in sims.items():
                 t0 = time.perf_counter()
-                c = sim.step(CHUNK)
-                sim.take_streams()
+                c = sim.advance(CHUNK).chunk
                 costs[k] = (time.perf_counter() - t0) / CHUNK * 1e9
                 if sim is ref:
                     inside = _in_range(c, ref)
@@ -93,8 +92,8 @@ def coupling_levels(case_name: str, seconds: float) -> tuple[np.ndarray, dict]:
     out = {}
     for coupled in (True, False):
         sim = Simulator(s, fs_hz=FS, seed=3, coupling=coupled)
-        sim.step(int(0.5 * FS))
-        c = sim.step(int(seconds * FS))
+        sim.advance(int(0.5 * FS))
+        c = sim.advance(int(seconds * FS)).chunk
         out[coupled] = {
             name: spectra.band_levels(
                 *spectra.welch(c[name] - np.mean(c[name]), FS, 8192),
@@ -122,14 +121,14 @@ def long_run(seconds: float, segments: int = 6):
     s = rc.case("soft-300").replace(train=train.preset("bogie"))
     print(f"\nCoupled bogie (soft-300) over {seconds:g} s simulated in {segments} segments at 25.6 kHz:")
     sim = Simulator(s, fs_hz=FS, seed=6)
-    sim.step(int(FS))
+    sim.advance(int(FS))
     per = int(seconds * FS / segments) // 65536
     t0 = time.perf_counter()
     rows = []
     for _ in range(segments):
         peak, sq, n = 0.0, np.zeros(2), 0
         for _ in range(per):
-            c = sim.step(65536)
+            c = sim.advance(65536).chunk
             f = np.array([c[f"wheelset_{k}/contact_force"] for k in range(2)])
             if not np.isfinite(f).all():
                 print("  NON-FINITE force")
@@ -150,10 +149,10 @@ def long_run(seconds: float, segments: int = 6):
 def main(quick: bool):
     repeats = 2 if quick else 5
     one = Simulator(from_parameters("stiff-300", speed_kmh=200.0), fs_hz=FS, seed=0)
-    one.step(int(FS))
+    one.advance(int(FS))
     t0 = time.perf_counter()
     for _ in range(8):
-        one.step(CHUNK)
+        one.advance(CHUNK)
     single = (time.perf_counter() - t0) / (8 * CHUNK) * 1e9
     best = passage_costs(repeats)
     print(

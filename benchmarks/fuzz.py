@@ -222,7 +222,7 @@ def core_case(fz: Fuzz, index: int) -> Outcome:
         with time_limit(300):
             s = from_parameters(**scen_kw)
             sim = Simulator(s, **sim_kw)
-            data = [sim.step(int(n)).data for n in (1, 257, 1024)]
+            data = [sim.advance(int(n)).chunk.data for n in (1, 257, 1024)]
             sim.check(s)
     except CaseTimeout as exc:
         return Outcome("core", index, case, "hang", str(exc))

@@ -80,14 +80,10 @@ def run_flat(p: dict) -> dict:
     det = monitoring.WheelFlatDetector(WILD_FS, CRIBS)
     n_total = int(((x_end + 1.0 - x_start) / v) * sim.fs)
     found, events, forces = [], [], []
-    done = 0
-    while done < n_total:
-        c = sim.step(min(8192, n_total - done))
-        done += c.n_samples
-        forces.append(c["wheelset_0/contact_force"])
-        events += sim.take_events()
-        st = sim.take_streams()
-        chunks = [st.get(f"measured/load{k}") for k in range(CRIBS)]
+    for span in sim.spans(n_total, 8192):
+        forces.append(span.chunk["wheelset_0/contact_force"])
+        events += span.events
+        chunks = [span.streams.get(f"measured/load{k}") for k in range(CRIBS)]
         if chunks[0] is not None:
             found += det.push(chunks[0].first_sample_index, np.vstack([ch.data[0] for ch in chunks]))
     force = np.concatenate(forces)
@@ -127,11 +123,9 @@ def run_corrugation(p: dict) -> dict:
     det = copy.deepcopy(_corrugation_detector(v))
     seconds = p.get("seconds") or (CORR_SPAN[1] + 2.0 - x_start) / v
     n_total = int(seconds * sim.fs)
-    found, done = [], 0
-    while done < n_total:
-        sim.step(min(32768, n_total - done))
-        done += min(32768, n_total - done)
-        ch = sim.take_streams().get("measured/aba")
+    found = []
+    for span in sim.spans(n_total, 32768):
+        ch = span.streams.get("measured/aba")
         if ch is not None:  # the detector starts after the start-up ramp (as monitoring.Monitor)
             skip = max(0, int(np.ceil(RAMP_S * ch.fs_hz)) - ch.first_sample_index)
             if skip < ch.n_samples:

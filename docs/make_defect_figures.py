@@ -50,8 +50,9 @@ def flat_vs_speed(out: Path):
             )
             sim = Simulator(s, ramp_s=0.05)
             n = int((0.1 + 6 * 2 * np.pi * R / s.speed_mps) * sim.fs)
-            f = sim.step(n)[W0 + "contact_force"]
-            ks = [e.sample_index for e in sim.take_events() if e.sample_index + 400 < n]
+            span = sim.advance(n)
+            f = span.chunk[W0 + "contact_force"]
+            ks = [e.sample_index for e in span.events if e.sample_index + 400 < n]
             peak.append(np.mean([f[k : k + 400].max() for k in ks]) / 1e3)
             lost.append(1e3 * sim.lost_contact_samples / sim.fs / len(ks))
         rows[L] = (peak, lost)
@@ -78,7 +79,7 @@ def joint_p2(out: Path):
     runs = []
     for ds in ((), (dip,)):
         sim = Simulator(base.replace(defects=ds), ramp_s=0.2, x_start_m=0.0)
-        runs.append(sim.step(int(1.2 * sim.fs)))
+        runs.append(sim.advance(int(1.2 * sim.fs)).chunk)
     fs = sim.fs
     df = runs[1][W0 + "contact_force"] - runs[0][W0 + "contact_force"]
     r = runs[1][W0 + "roughness"] - runs[0][W0 + "roughness"]
@@ -120,8 +121,7 @@ def corrugation_spectrum(out: Path):
     for ds, label in (((), "no corrugation"), ((corr,), "3 um of 50 mm corrugation")):
         s = rc.case("stiff-300").replace(speed_mps=v, measurements=(m,), defects=ds)
         sim = Simulator(s, seed=4, ramp_s=0.2, x_start_m=40.0 - 0.2 * v - 30.0)
-        sim.step(int((64.0 - sim.x_start) / v * sim.fs))
-        aba = sim.take_streams()["measured/aba"]
+        aba = sim.advance(int((64.0 - sim.x_start) / v * sim.fs)).streams["measured/aba"]
         t = (aba.first_sample_index + np.arange(aba.n_samples)) / aba.fs_hz
         t_in, t_out = (40.5 - sim.x_start) / v, (59.5 - sim.x_start) / v
         sel = (t > t_in) & (t < t_out)

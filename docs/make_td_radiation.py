@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from rollnoise_core import microphone, passby, plots, soundpower, spectra, train
+from rollnoise_core import microphone, passby, plots, runs, soundpower, spectra, train
 from rollnoise_core.scenario import CASE_NAMES, case
 
 plt = plots.plt
@@ -53,7 +53,7 @@ def routes():
         s = case(name)
         coach = train.preset("coach", wheel=s.wheel, preload_n=s.preload_n)
         fd_bands = soundpower.fd_velocity_bands(s, C)
-        td_bands = soundpower.td_velocity_bands(s, C, 20.0)
+        td_bands = runs.td_velocity_bands(s, C, 20.0)
         res = {}
         for leff in ("en15461", "bay-average"):
             for route, bands in (("fd", fd_bands), ("td", td_bands)):
@@ -169,7 +169,7 @@ def microphone_section():
                         kept.setdefault((r, k, q), []).append(ch[f"wheelset_{k}/{q}_velocity"][inside])
 
         t0 = time.perf_counter()
-        rec = microphone.record_passby(s, pos, window_m=30.0, observe=observe)
+        rec = runs.record_passby(s, pos, window_m=30.0, observe=observe)
         secs = time.perf_counter() - t0
         p = rec.pressure
         mic = {
@@ -184,7 +184,7 @@ def microphone_section():
             f[1:], np.mean(psd["rail"], axis=0)[1:], np.mean(psd["wheel"], axis=0)[1:], C, s0
         )
         own = passby.passby(soundpower.sound_power(bands, s0), coach, s0.speed_mps).LpAeq_Tp_dBA
-        td = soundpower.td_velocity_bands(s0, C, 20.0)
+        td = runs.td_velocity_bands(s0, C, 20.0)
         pb = passby.passby(soundpower.sound_power(td, s0), coach, s0.speed_mps)
         lv = pb.LpAeq_Tp_dBA
         rs = energy([lv["rail"], lv["sleeper"]])

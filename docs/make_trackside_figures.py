@@ -36,8 +36,7 @@ OUT = Path(sys.argv[1] if len(sys.argv) > 1 else "docs/figures/trackside")
 def streams(sim: Simulator, seconds: float, chunk: int = 16384) -> dict[str, Chunk]:
     got = {}
     for _ in range(int(np.ceil(seconds * sim.fs / chunk))):
-        sim.step(chunk)
-        for k, c in sim.take_streams().items():
+        for k, c in sim.advance(chunk).streams.items():
             got.setdefault(k, []).append(c)
     return {k: Chunk.concatenate(v) for k, v in got.items()}
 

@@ -265,21 +265,17 @@ def cmd_simulate(args):
     monitor = Monitor.for_simulator(sim)
     events, detections = [], []  # ground truth of the defects, the reference detector's output
     with fileio.NpzStreamWriter(out, sim.names, n_total) as writer:
-        done = 0
-        while done < n_total:
-            c = sim.step(min(chunk, n_total - done))
-            writer.write(c.data)
-            done += c.n_samples
-            events += [e.to_dict() for e in sim.take_events() if e.sample_index < n_total]
-            taken = sim.take_streams()
-            detections += [d.to_dict() for d in monitor.push(c, taken)]
-            for name, sc in taken.items():  # the sensors, at their own rates
+        for span in sim.spans(n_total, chunk):
+            writer.write(span.chunk.data)
+            events += [e.to_dict() for e in span.events_before(n_total)]
+            detections += [d.to_dict() for d in monitor.push(span.chunk, span.streams)]
+            for name, sc in span.streams.items():  # the sensors, at their own rates
                 if name not in streams:
                     keys = [f"{name}/{q}" for q in sc.names]
                     group = writer.group(keys, int(n_total * sc.fs_hz / sim.fs) + 1)
                     streams[name] = (group, sc.first_sample_index, sc.fs_hz, sc.names, sc.units)
                 writer.write(sc.data, streams[name][0])
-            bar(done / n_total)
+            bar((span.first_sample_index + span.n_samples) / n_total)
         meta = {f"{k}/first_sample_index": v[1] for k, v in streams.items()}
         meta |= {f"{k}/fs_hz": v[2] for k, v in streams.items()}
         meta |= {f"{k}/units": np.array(v[4]) for k, v in streams.items()}
@@ -323,7 +319,7 @@ def cmd_paper(args):
 
 def cmd_passby(args):
     """Pass-by level of a train from the FD prediction and/or the TD spectra (rollnoise_core.passby)."""
-    from . import passby, soundpower
+    from . import passby, runs, soundpower
     from . import train as train_mod
 
     validate.choice("--train", args.train, train_mod.PRESETS)
@@ -348,7 +344,7 @@ def cmd_passby(args):
         model = "extended FD" if args.extended else "FD (paper eqs. 3-5)"
         routes["fd"] = (bands, model)
     if args.route in ("td", "both"):
-        bands = soundpower.td_velocity_bands(
+        bands = runs.td_velocity_bands(
             s, centres, td_seconds, args.fs, seed, progress=Progress(f"TD run, {td_seconds:g} s")
         )
         routes["td"] = (bands, f"TD ({td_seconds:g} s, {args.fs:g} Hz, seed {seed}; one wheelset's spectra)")
@@ -423,7 +419,7 @@ def cmd_passby(args):
 
 def cmd_auralise(args):
     """The virtual microphone: a train passing, as a WAV file and levels (rollnoise_core.microphone)."""
-    from . import microphone, passby, soundpower
+    from . import microphone, passby, runs, soundpower
     from . import train as train_mod
 
     if args.scenario is not None:
@@ -456,7 +452,7 @@ def cmd_auralise(args):
         validate.in_range("--height", args.height, -0.5, 50.0, "m above the rail head"),
     )
     _check_outputs(args, files=("wav", "json"), directories=())
-    rec = microphone.record_passby(
+    rec = runs.record_passby(
         s,
         pos,
         seconds,

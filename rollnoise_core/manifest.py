@@ -112,7 +112,7 @@ class BandLevels:
 
 
 def ground_truth(events) -> list[dict]:
-    """Ground-truth events of a run (``Simulator.take_events``, defects.GroundTruthEvent) as
+    """Ground-truth events of a run (``Span.events``, defects.GroundTruthEvent) as
     dicts of :data:`EVENT_FIELDS`: ``kind`` the event type, ``position_m`` the wheelset's track
     position, ``value``/``score`` NaN, ``details_json`` the defect's index and parameters."""
     return [

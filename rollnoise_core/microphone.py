@@ -2,7 +2,8 @@
 (time-domain auralisation; docs/radiation.md §7).
 
 A streaming block: :meth:`MicrophoneStage.push` takes the simulator's chunks (one per rail,
-:meth:`rollnoise_core.timedomain.Simulator.step`) and returns the pressure [Pa] at the
+:class:`rollnoise_core.span.Span` chunks; :mod:`rollnoise_core.runs` composes the simulators
+and feeds them) and returns the pressure [Pa] at the
 microphone that those samples complete, as a :class:`~rollnoise_core.chunk.Chunk` stamped
 with its first sample index at the stage rate. All state (decimator, the rail's ring of
 future pressures, the wheels' emission histories) is inside; the output does not depend on
@@ -63,21 +64,20 @@ rate is the stage rate (the engine's rate, halved when ``f_max <= 0.2 fs``).
 from __future__ import annotations
 
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 import scipy.fft
 import scipy.signal
 
-from . import cache, greens, soundpower, spectra, track, validate
+from . import cache, soundpower, spectra, validate
 from .chunk import Chunk
 from .kernels import GROUP
+from .mictable import MicTableSpec, mic_table
 from .passby import DIPOLE_MEAN, GROUNDS, Geometry
 from .radiation import Radiators
 from .scenario import Scenario
 from .trackside import DECIM_TAPS, _Fir, _Point
 
-VERSION = 1
 DIRECTIVITIES = ("monopole", "dipole")
 RAIL_HALF_WIDTH_M = 0.075  # UIC60 foot, half width [m]
 RAIL_HEIGHT_M = 0.172  # UIC60 height [m]
@@ -86,8 +86,6 @@ WAV_RATES_HZ = (44100, 48000)
 WHEEL_FILTER_S = 0.08  # length of the wheel radiation filter [s] (resolves the 1/3 octaves above ~100 Hz)
 INTERP_HALF = 16  # windowed-sinc taps on each side for the retarded-time interpolation
 CHANNELS = (("pressure", "Pa"), ("pressure_rail", "Pa"), ("pressure_wheel", "Pa"))
-FREQ_BLOCK = 32
-REACTION_MARGIN_M = 60.0  # support reactions kept beyond the window (the free rail carries them far)
 
 
 @dataclass(frozen=True)
@@ -123,161 +121,6 @@ class MicrophonePosition:
                     f"{side} wheels (radius {wheel_radius_m:g} m above the rail at {half:g} m); "
                     "must be outside them"
                 )
-
-
-@dataclass(frozen=True)
-class MicTableSpec:
-    """What the rail's pressure table depends on besides track and radiators: the
-    microphone's offset from the first row (``offset_m``, rows start on a support), ``n_bays``
-    of rows and rail points, the microphone's lateral distance from the rail and its heights
-    above the rail's and the sleepers' radiating centres [m], rate, lags and DFT length,
-    window and taper [m], source ``phases`` and rail ``points_per_bay``, ground, directivity,
-    whether sleepers radiate."""
-
-    offset_m: float
-    n_bays: int
-    lateral_m: float
-    dz_rail_m: float
-    dz_sleeper_m: float
-    fs_hz: float
-    n_lags: int
-    n_fft: int
-    window_m: float
-    taper_m: float
-    phases: int
-    points_per_bay: int
-    ground: str
-    directivity: str
-    sleepers: bool
-
-
-def _window(u, window_m, taper_m):
-    """1 for |u| <= window - taper, raised-cosine to 0 at |u| = window."""
-    a = np.abs(u)
-    z = np.clip((a - (window_m - taper_m)) / taper_m, 0.0, 1.0)
-    return 0.5 + 0.5 * np.cos(np.pi * z)
-
-
-def _gain(u, r_perp, spec: MicTableSpec):
-    """Amplitude factor of ground and directivity, and the distance, for along-track
-    offsets ``u`` at perpendicular distance ``r_perp``."""
-    r = np.hypot(u, r_perp)
-    g = np.sqrt(2.0) if spec.ground == "reflecting" else 1.0
-    if spec.directivity == "dipole":
-        g = g * np.sqrt((0.01 + 0.99 * (r_perp / r) ** 2) / DIPOLE_MEAN)
-    return g, r
-
-
-def _loads(tr: track.Track, spec: MicTableSpec, rad: Radiators, f: np.ndarray) -> np.ndarray:
-    """``A`` [Pa per m/s of rail velocity, times i w: Pa/m per unit displacement] of every rail
-    point (and the sleeper under each support), (n_bays, points_per_bay, nf)."""
-    d = tr.spacing_m
-    nb, m_pts = spec.n_bays, spec.points_per_bay
-    rho, c = rad.air_density_kgm3, rad.sound_speed_mps
-    u = np.arange(nb)[:, None] * d + np.arange(m_pts)[None, :] * (d / m_pts) - spec.offset_m
-    win = _window(u, spec.window_m, spec.taper_m)
-    g_r, r_r = _gain(u, np.hypot(spec.lateral_m, spec.dz_rail_m), spec)
-    w = 2.0 * np.pi * f
-    k = w / c
-    rail_amp = 1j * rho * np.sqrt(c * w * rad.rail.power_per_length_factor(f, c)) / (2.0 * np.pi)
-    a = (rail_amp * (d / m_pts)) * ((win * g_r / r_r)[..., None] * np.exp(-1j * k * r_r[..., None]))
-    if spec.sleepers:
-        g_s, r_s = _gain(u[:, 0], np.hypot(spec.lateral_m, spec.dz_sleeper_m), spec)
-        sig = rad.sleeper.efficiency(f, c)
-        ts = soundpower.sleeper_transmissibility(tr, f)
-        amp_s = 1j * rho * c * np.sqrt(sig * rad.sleeper.top_area_m2 / (4.0 * np.pi)) * ts
-        a[:, 0] += amp_s * ((win[:, 0] * g_s / r_s)[:, None] * np.exp(-1j * k * r_s[:, None]))
-    return a * (1j * w)  # the receptances give displacement: velocity = i w displacement
-
-
-def rows_spectrum(tr: track.Track, spec: MicTableSpec, rad: Radiators, f: np.ndarray) -> np.ndarray:
-    """``H(x_s, f)`` [Pa/N] of every source row (n_bays * phases, nf) at frequencies ``f`` > 0.
-
-    By reciprocity ``H(x_s) = sum_x A(x) Y(x_s, x)`` is the rail displacement at ``x_s`` under
-    the loads ``A`` (:func:`_loads`). Heckl's superposition gives it as the free rail's response
-    to the loads minus the support reactions, ``H = G_f * (A - K_s u)``, with the support
-    displacements ``u_n = sum_x A(x) Y(x_n, x)`` from the periodic track's field of a force on
-    a support (one evaluation of :func:`rollnoise_core.track.transfer_field`), and ``G_f`` the
-    free rail's Green's function; both sums are FFT convolutions along the track. The supports
-    out to ``REACTION_MARGIN_M`` beyond the window carry their reactions: the free rail's waves
-    decay slowly, so a reaction left out leaves an uncancelled wave (a 10 m window with 30 m of
-    reactions: 1.5 % error in a row for soft pads at 1.25 kHz; with 60 m: below 0.1 %)."""
-    d = tr.spacing_m
-    nb, m_pts, n_ph = spec.n_bays, spec.points_per_bay, spec.phases
-    ratio = n_ph // m_pts
-    ext = int(np.ceil((spec.window_m + REACTION_MARGIN_M) / d))  # support bays beyond the rows, each side
-    a = _loads(tr, spec, rad, f)
-    pt = track.periodic_track(tr, f)
-    # u_n for n in [-ext, nb + ext): u[n] = sum_q sum_p a[q, p] Yf[q - n, p], Yf(m, p) the field
-    # at m d + p d / M of a unit force on support 0
-    span = nb + ext - 1
-    rel = (np.arange(-span - ext, span + 1)[:, None] * d + np.arange(m_pts)[None, :] * (d / m_pts)).ravel()
-    yf, _ = track.transfer_field(pt, f, 0.0, rel, tr.rail.mass_per_length)
-    yf = yf.reshape(-1, m_pts, f.size)  # relative bay m = q - n from -(span + ext) to span
-    n_sup = nb + 2 * ext
-    size = scipy.fft.next_fast_len(nb + yf.shape[0])
-    # corr: u[n] = sum_q a[q] yf[q - n] = (a conv yf_reversed)[...]
-    conv = scipy.fft.ifft(scipy.fft.fft(a, size, axis=0) * scipy.fft.fft(yf[::-1], size, axis=0), axis=0).sum(
-        axis=1
-    )
-    # yf[::-1][j] is m = span - j; (a conv yr)[t] = sum_q a[q] yf[m = span - t + q], m = q - n -> t = span + n
-    u = conv[span - ext : span - ext + n_sup]  # n = -ext .. nb + ext - 1
-    # free rail under the rail-point loads, on the row grid (spacing d / phases)
-    n_rows = nb * n_ph
-    grid = np.zeros((n_rows, f.size), complex)
-    grid[(np.arange(nb)[:, None] * n_ph + np.arange(m_pts)[None, :] * ratio).ravel()] = a.reshape(-1, f.size)
-    g_free = pt.waves.green(np.arange(-(n_rows - 1), n_rows) * (d / n_ph))
-    size = scipy.fft.next_fast_len(n_rows + g_free.shape[0])
-    h = scipy.fft.ifft(scipy.fft.fft(grid, size, axis=0) * scipy.fft.fft(g_free, size, axis=0), axis=0)
-    h = h[n_rows - 1 : 2 * n_rows - 1]  # (grid conv g)[t], row r at t = r + n_rows - 1
-    # minus the support reactions K_s u_n through the free rail: row (n', i) gets
-    # sum_n K_s u_n G_f((n' - n) d + i d / phases), a convolution over bays per phase
-    s2 = nb + ext - 1
-    kern = pt.waves.green(np.arange(-s2, s2 + 1)[:, None] * d + np.arange(n_ph)[None, :] * (d / n_ph))
-    size = scipy.fft.next_fast_len(n_sup + kern.shape[0])
-    ku = scipy.fft.fft(pt.ks * u, size, axis=0)[:, None, :]
-    react = scipy.fft.ifft(ku * scipy.fft.fft(kern, size, axis=0), axis=0)
-    # support s = n + ext, kernel index m + s2 = n' - n + s2 -> t = n' + ext + s2
-    h -= react[ext + s2 : ext + s2 + nb].reshape(n_rows, f.size)
-    return h
-
-
-def build_mic_table(tr: track.Track, spec: MicTableSpec, rad: Radiators, progress=None) -> dict:
-    """Rows ``H(x_s, lag)`` [Pa/N] of the rail's (and sleepers') pressure at the microphone per
-    unit force impulse at source positions ``x_s = r d / phases`` from the first row (module
-    docstring), tapered at the window's ends; also the share of the response's energy beyond
-    the last lag (``tail``)."""
-    say = progress or (lambda x: None)
-    n = spec.n_fft
-    f = np.arange(n // 2 + 1) * spec.fs_hz / n
-    x = f / spec.fs_hz  # the engine tables' Nyquist taper (greens.frequency_grid)
-    t0 = greens.TAPER_START
-    taper = np.where(x <= t0, 1.0, np.cos(0.5 * np.pi * (x - t0) / (0.5 - t0)) ** 2)
-    n_rows = spec.n_bays * spec.phases
-    h = np.zeros((n_rows, f.size), complex)  # bin 0 (DC) stays 0: the pressure has no static part
-    blocks = range(1, f.size, FREQ_BLOCK)
-    for done, lo in enumerate(blocks):
-        sl = slice(lo, min(lo + FREQ_BLOCK, f.size))
-        h[:, sl] = rows_spectrum(tr, spec, rad, f[sl])
-        say((done + 1) / len(blocks))
-    rows_u = np.arange(n_rows) * (tr.spacing_m / spec.phases) - spec.offset_m
-    h *= _window(rows_u, spec.window_m, spec.taper_m)[:, None] * taper[None, :]
-    full = np.fft.irfft(h, spec.n_fft, axis=1)
-    energy = np.sum(full**2)
-    tail = float(np.sum(full[:, spec.n_lags :] ** 2) / energy) if energy > 0 else 0.0
-    return {"rows": full[:, : spec.n_lags].astype(np.float32), "tail": np.array(tail)}
-
-
-def mic_table(tr, spec: MicTableSpec, rad: Radiators, progress=None, use_cache: bool = True):
-    """The rail's pressure table for (track, spec, radiators), from the disk cache when present."""
-    text = f"mic v{VERSION}|{tr!r}|{spec!r}|{rad!r}|{greens.VERSION}"
-
-    def check(a):
-        return cache.finite(a) and a["rows"].shape == (spec.n_bays * spec.phases, spec.n_lags)
-
-    return cache.load_or_build(
-        "mic", text, lambda: build_mic_table(tr, spec, rad, progress), check, use_cache
-    )
 
 
 def wheel_power_factor(scenario: Scenario, freqs_hz, rad: Radiators) -> np.ndarray:
@@ -355,7 +198,7 @@ class _MovingSources:
             m = np.interp(t, arr[k], m_axis)  # fractional emission index of each received sample
             base = np.floor(m).astype(np.int64)
             arg = (m - base)[:, None] - taps[None, :]
-            wts = np.sinc(arg) * _kaiser(arg / INTERP_HALF)
+            wts = np.sinc(arg) * spectra.kaiser_window(arg / INTERP_HALF)
             idx = np.clip(base[:, None] + taps[None, :] - self.start, 0, arr.shape[1] - 1)
             s = np.sum(wts * self.s[k, idx], axis=1)
             r = np.hypot(np.interp(m, m_axis, self.x[k]) - self.x_mic, self.r_perp)
@@ -369,12 +212,6 @@ class _MovingSources:
         self.s, self.x = self.s[:, drop:], self.x[:, drop:]
         self.start += drop
         return out
-
-
-def _kaiser(x, beta: float = 8.6):
-    """Kaiser window on [-1, 1] (0 outside)."""
-    inside = np.abs(x) < 1.0
-    return np.where(inside, np.i0(beta * np.sqrt(np.clip(1.0 - x * x, 0.0, None))) / np.i0(beta), 0.0)
 
 
 class _StageInput:
@@ -622,139 +459,6 @@ def start_position(scenario: Scenario, position: MicrophonePosition, window_m: f
     return position.x_m - window_m - scenario.speed_mps * ramp_s - 1.0
 
 
-class MicrophoneStream:
-    """A microphone beside a running simulator, stepped with it (the ROS simulator node's
-    microphone): the :class:`MicrophoneStage` and, with ``rails = 2``, the far rail's own
-    simulator (the same scenario without trackside sensors and measurements, roughness seed
-    ``seed + 1``, the same start position and options), as :func:`record_passby` runs them.
-
-    ``push(chunk)`` takes the near rail's chunk (``sim.step``) and returns the pressure samples
-    completed (channels of :data:`CHANNELS`, Pa, at :attr:`fs`). Runtime changes of the speed
-    and the roughness level go to the far rail too (:meth:`set_scenario`; the wheels' radiation
-    filter keeps the mode-family shares of the first scenario); the track cannot change (the
-    rail table is built for it: :meth:`check`)."""
-
-    def __init__(self, sim, position: MicrophonePosition, rails: int = 2, **stage_options):
-        from .timedomain import Simulator
-
-        self.stage = MicrophoneStage(sim.scenario, position, sim.fs, rails=rails, **stage_options)
-        self.fs = self.stage.fs
-        self.names, self.units = self.stage.names, self.stage.units
-        self.far = None
-        if self.stage.rails == 2:
-            self.far = Simulator(
-                self._far(sim.scenario),
-                fs_hz=sim.fs,
-                seed=sim.seed + 1,
-                ramp_s=sim.ramp_n / sim.fs,
-                x_start_m=sim.x_start,
-                engine=sim.engine,
-                contact_model=sim.contact_model,
-                support=sim.support,
-                f_max_hz=sim.f_max,
-            )
-
-    @staticmethod
-    def _far(s: Scenario) -> Scenario:
-        return s.replace(sensors=(), measurements=())
-
-    def check(self, new: Scenario) -> None:
-        """One-line ValueError if a runtime change would invalidate the microphone."""
-        if new.track != self.stage.track:
-            raise ValueError(
-                "scenario track: cannot change at run time with a microphone (its rail table is built "
-                "for the track); start a new Simulator"
-            )
-        if self.far is not None:
-            self.far.check(self._far(new))
-
-    def set_scenario(self, new: Scenario) -> None:
-        self.check(new)
-        if self.far is not None:
-            self.far.set_scenario(self._far(new))
-
-    def push(self, chunk: Chunk) -> Chunk:
-        chunks = [chunk] if self.far is None else [chunk, self.far.step(chunk.n_samples)]
-        return self.stage.push(chunks)
-
-
-# ----------------------------------------------------------------------------------------
-# A pass-by recorded at the microphone, its levels, and the WAV file
-
-
-@dataclass(frozen=True)
-class Recording:
-    """A pass-by at the microphone: ``pressure`` (the stage's channels, Pa) and the received
-    pass-by window ``window_s`` = (start, end) [s] (front to rear of the train past the
-    microphone's cross-section, delayed by the propagation time from the near rail; None if
-    the train has no length); ``front_s``: when the front passes the cross-section [s]."""
-
-    pressure: Chunk
-    window_s: tuple[float, float] | None
-    front_s: float
-    stage: MicrophoneStage
-
-
-def record_passby(
-    scenario: Scenario,
-    position: MicrophonePosition,
-    seconds: float | None = None,
-    fs_hz: float = 25600.0,
-    seed: int = 0,
-    chunk: int = 4096,
-    ramp_s: float = 0.5,
-    progress=None,
-    observe=None,
-    **stage_options,
-) -> Recording:
-    """Simulate the scenario's train passing the microphone and record it.
-
-    The rails are simulated with seeds ``seed`` and ``seed + 1`` (``stage_options['rails']``,
-    default 2). The train starts where its start-up ramp ends before it enters the rail window
-    (or earlier, so that the front passes the microphone after ``seconds / 2``), and the run
-    ends when the last wheelset has left the window and its sound has arrived (or after
-    ``seconds`` [s]). ``observe``, if given, is called with each step's list of simulator
-    chunks (one per rail)."""
-    from .timedomain import Simulator
-
-    stage = MicrophoneStage(scenario, position, fs_hz, progress=progress, **stage_options)
-    v = validate.in_range("scenario speed_mps", scenario.speed_mps, 1.0, 150.0, "m/s")
-    trn = scenario.train
-    offsets = [w.offset_m for w in scenario.wheelsets]
-    length = trn.length_m if trn is not None else 0.0
-    overhang = 0.5 * (length - offsets[-1]) if length else 0.0
-    w = stage.window_m
-    x_start = start_position(scenario, position, w, ramp_s)
-    r_end = np.hypot(w, position.distance_m + position.height_m + 2.0) / stage.radiators.sound_speed_mps
-    natural = (position.x_m + w + offsets[-1] + 1.0 - x_start) / v + r_end
-    if seconds is not None:
-        secs = validate.in_range("seconds", seconds, 0.1, 3600.0, "s")
-        x_start = min(x_start, position.x_m - overhang - v * 0.5 * secs)
-    else:
-        secs = natural
-    sims = [
-        Simulator(scenario, fs_hz=fs_hz, seed=seed + k, ramp_s=ramp_s, x_start_m=x_start)
-        for k in range(stage.rails)
-    ]
-    n_total = int(round(secs * fs_hz))
-    n_chunk = validate.integer("chunk", chunk, 4, 1 << 22)
-    outs = []
-    for i in range(0, n_total, n_chunk):
-        chunks = [sim.step(min(n_chunk, n_total - i)) for sim in sims]
-        if observe:
-            observe(chunks)
-        outs.append(stage.push(chunks))
-        if progress:
-            progress(min(1.0, (i + n_chunk) / n_total))
-    out = Chunk.concatenate([o for o in outs if o.n_samples] or outs[:1])
-    front = (position.x_m - overhang - x_start) / v  # the leading wheelset is overhang behind the front
-    half = 0.5 * stage.geometry.rail_spacing_m
-    r0 = np.hypot(abs(position.distance_m - half), position.height_m - stage.geometry.rail_height_m)
-    delay = r0 / stage.radiators.sound_speed_mps
-    window = (front + delay, front + delay + length / v) if length else None
-    return Recording(out, window, front, stage)
-
-
 def band_levels(pressure_pa, fs_hz: float, centres_hz, window_s=None, first_index: int = 0):
     """A-weighted band levels [dB(A)] of a pressure signal [Pa] at ``fs_hz``: 1/3-octave
     Butterworth band-pass filters (order 3, zero phase; IEC 61260-type bands), mean square
@@ -791,12 +495,11 @@ def write_wav(
     (the stage rate). Without ``full_scale_pa`` the samples are 32-bit float in pascals
     (1.0 = 1 Pa); with it, 16-bit PCM with full scale = ``full_scale_pa`` [Pa] (samples beyond
     it are clipped). Returns (rate written [Hz], clipped samples)."""
-    import os
     from fractions import Fraction
 
     import soundfile
 
-    from .fileio import _temp_file
+    from .fileio import atomic_path
 
     if rate_hz is not None and rate_hz not in WAV_RATES_HZ:
         raise ValueError(
@@ -817,14 +520,6 @@ def write_wav(
         data, subtype = np.clip(y, -1.0, 1.0), "PCM_16"
     else:
         data, subtype = x.astype(np.float32), "FLOAT"
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = _temp_file(path)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            soundfile.write(fh, data, rate, subtype=subtype, format="WAV")
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    with atomic_path(path) as tmp:
+        soundfile.write(tmp, data, rate, subtype=subtype, format="WAV")
     return rate, clipped

@@ -424,7 +424,7 @@ def channel_wheelset(scenario, name: str) -> int:
 
 def stream_channel(name: str) -> tuple[str, str]:
     """Where a channel is in a simulator step: ``("", name)`` for the engine's
-    ``wheelset_<k>/<quantity>``, else the ``Simulator.take_streams`` key and the channel in it
+    ``wheelset_<k>/<quantity>``, else the ``Span.streams`` key and the channel in it
     (``trackside/<sensor>/<quantity>`` -> ``("trackside/<sensor>", quantity)``,
     ``measured/<m>`` -> ``("measured/<m>", m)``)."""
     if name.startswith("trackside/"):
@@ -607,7 +607,7 @@ class Monitor:
 
     def push(self, chunk, streams: dict) -> list[Detection]:
         """One simulator step: the engine chunk (``Simulator.step``) and the streams
-        (``Simulator.take_streams``)."""
+        (``Span.streams``)."""
         out = []
         for name in self.axleboxes + self.wild:
             stream, channel = stream_channel(name)

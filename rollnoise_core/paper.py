@@ -53,11 +53,11 @@ def run_case(
     """Simulate ``seconds`` after the start-up ramp and predict with the FD model."""
     s = case(name)
     sim = Simulator(s, fs_hz=fs_hz, seed=seed)
-    sim.step(int(round((sim.ramp_n / sim.fs + 0.1) * sim.fs)))
+    sim.advance(int(round((sim.ramp_n / sim.fs + 0.1) * sim.fs)))
     n_total, chunk = int(round(seconds * sim.fs)), 25600
     parts = []
     for i in range(0, n_total, chunk):
-        parts.append(sim.step(min(chunk, n_total - i)))
+        parts.append(sim.advance(min(chunk, n_total - i)).chunk)
         if progress:
             progress((i + chunk) / n_total)
     c = Chunk.concatenate(parts)

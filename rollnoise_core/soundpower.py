@@ -366,37 +366,3 @@ def rail_power_difference_db(td: SoundPower, fd: SoundPower) -> np.ndarray:
         raise ValueError("td, fd: the two sound powers must have the same band centres")
     with np.errstate(divide="ignore"):
         return 10.0 * np.log10(td.rail_w / fd.rail_w)
-
-
-def td_velocity_bands(
-    scenario: Scenario,
-    centres_hz,
-    seconds: float = 20.0,
-    fs_hz: float = 25600.0,
-    seed: int = 0,
-    nperseg: int = 8192,
-    progress=None,
-) -> VelocityBands:
-    """Band velocity spectra at the contact from the time-domain model: one wheelset of the
-    scenario (:meth:`Scenario.for_wheelset`) simulated for ``seconds`` [s] after the start-up
-    ramp at ``fs_hz`` [Hz] with roughness ``seed``, Welch PSDs (``nperseg`` samples, as
-    :mod:`rollnoise_core.paper`) of its rail and wheel velocity, band mean squares by
-    :func:`velocity_bands_from_psd`. The rail velocity is that of the band-limited
-    displacement followed along the moving contact (docs/engine.md §2.12)."""
-    from .chunk import Chunk
-    from .timedomain import Simulator
-
-    c = validate.frequencies("centres_hz", centres_hz)
-    secs = validate.in_range("seconds", seconds, 1.0, 3600.0, "s")
-    s = scenario.for_wheelset(0) if scenario.train is not None else scenario
-    sim = Simulator(s, fs_hz=fs_hz, seed=seed)
-    sim.step(int(round((sim.ramp_n / sim.fs + 0.1) * sim.fs)))
-    n_total, parts = int(round(secs * sim.fs)), []
-    for i in range(0, n_total, 25600):
-        parts.append(sim.step(min(25600, n_total - i)))
-        if progress:
-            progress(min(1.0, (i + 25600) / n_total))
-    ch = Chunk.concatenate(parts)
-    f, pr = spectra.welch(ch["wheelset_0/rail_velocity"], sim.fs, nperseg)
-    _, pw = spectra.welch(ch["wheelset_0/wheel_velocity"], sim.fs, nperseg)
-    return velocity_bands_from_psd(f[1:], pr[1:], pw[1:], c, s, rigid_mass=True, source="TD")

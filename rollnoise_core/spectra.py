@@ -211,3 +211,10 @@ class RunningWelch:
         if self._sum is None:
             return None
         return self._sum / self.count if self.averaging == "block" else self._sum.copy()
+
+
+def kaiser_window(x, beta: float = 8.6):
+    """Kaiser window on [-1, 1], 0 outside: ``I0(beta sqrt(1 - x^2)) / I0(beta)`` (the taper of
+    the band-limited interpolations of the rail profile and the retarded-time pressure)."""
+    inside = np.abs(x) < 1.0
+    return np.where(inside, np.i0(beta * np.sqrt(np.clip(1.0 - x * x, 0.0, None))) / np.i0(beta), 0.0)

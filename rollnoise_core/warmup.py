@@ -34,7 +34,7 @@ def main() -> int:
         s = from_parameters("soft-300")
         small = {"fs_hz": 12800.0, "f_max_hz": 5000.0, "ir_length_s": 0.02, "ramp_s": 0.05}
         for engine in ("harmonic", "table"):
-            Simulator(s, engine=engine, **small).step(512)
+            Simulator(s, engine=engine, **small).advance(512)
         d = s.track.spacing_m
         bogie = s.replace(
             train=preset("bogie", s.wheel),
@@ -42,8 +42,7 @@ def main() -> int:
             measurements=(Measurement("warmup", "wheelset_0/axlebox_acceleration", 4000.0),),
         )
         sim = Simulator(bogie, sensor_reach_m=3.0, **small)
-        sim.step(2048)
-        sim.take_streams()
+        sim.advance(2048)
     print(
         f"rollnoise: numba kernels compiled and cached in {time.perf_counter() - t0:.0f} s", file=sys.stderr
     )

@@ -6,3 +6,15 @@ import tempfile
 
 _CACHE = tempfile.mkdtemp(prefix="rollnoise-test-cache-")
 os.environ.setdefault("ROLLNOISE_CACHE", _CACHE)
+
+import pytest  # noqa: E402
+
+#: modules that `make test` runs alone, after the parallel part: they stop or kill processes,
+#: start a cluster or measure how a consumer keeps up, so a loaded neighbour changes them
+SERIAL_MODULES = {"test_ros_backlog.py", "test_ros_kills.py", "test_sweep.py", "test_ros_fuzz.py"}
+
+
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        if item.path.name in SERIAL_MODULES or item.get_closest_marker("realtime"):
+            item.add_marker(pytest.mark.serial)

@@ -17,9 +17,9 @@ def run(scenario, seconds, skip_s=0.6, chunk=25600, **kw) -> tuple[Simulator, Ch
     sim = Simulator(scenario, **kw)
     skip = int(round(skip_s * sim.fs))
     if skip:
-        sim.step(skip)
+        sim.advance(skip)
     n = int(round(seconds * sim.fs))
-    chunks = [sim.step(min(chunk, n - i)) for i in range(0, n, chunk)]
+    chunks = [sim.advance(min(chunk, n - i)).chunk for i in range(0, n, chunk)]
     return sim, Chunk.concatenate(chunks)
 
 

@@ -89,8 +89,8 @@ def test_paper_summary_contains_per_band_differences(tmp_path):
     from rollnoise_core.timedomain import Simulator
 
     sim = Simulator(case("stiff-300"), fs_hz=25600.0, seed=0)
-    sim.step(int(round((sim.ramp_n / sim.fs + 0.1) * sim.fs)))
-    run = sim.step(3 * 25600)
+    sim.advance(int(round((sim.ramp_n / sim.fs + 0.1) * sim.fs)))
+    run = sim.advance(3 * 25600).chunk
     centres = spectra.third_octave_centres(50.0, 5000.0)
     fd_bands = freqdomain.predict_bands(case("stiff-300"), 50.0, 5000.0)[1]
     assert np.allclose(doc["bands_hz"], spectra.nominal(centres))

@@ -167,8 +167,8 @@ def test_each_flat_impact_at_its_ground_truth_sample():
     at the event's sample within +-1, for every impact; one event per revolution 2 pi R."""
     s = _smooth(speed_mps=10 / 3.6, defects=(defects.WheelFlat(0, length_m=0.05, angle_rad=2.0),))
     sim = Simulator(s, ramp_s=0.05)
-    c = sim.step(int(2.2 * sim.fs))
-    ev = sim.take_events()
+    span = sim.advance(int(2.2 * sim.fs))
+    c, ev = span.chunk, list(span.events)
     assert sim.lost_contact_samples == 0
     assert [e.type for e in ev] == ["flat_impact"] * 2
     assert np.allclose(np.diff([e.x_m for e in ev]), 2 * np.pi * R, atol=s.speed_mps / sim.fs)
@@ -190,8 +190,8 @@ def test_joint_and_corrugation_events_of_each_wheelset():
     corr = defects.Corrugation(8.0, 9.0, 0.05, 1e-6, taper_m=0.0)
     s = _smooth(speed_mps=100 / 3.6, train=rc.train.preset("bogie"), defects=(joint, corr))
     sim = Simulator(s, ramp_s=0.05)
-    c = sim.step(int(0.5 * sim.fs))
-    ev = sim.take_events()
+    span = sim.advance(int(0.5 * sim.fs))
+    c, ev = span.chunk, list(span.events)
     kinds = [(e.type, e.wheelset) for e in ev]
     assert kinds == [("joint_passage", 0), ("corrugation_entry", 0), ("joint_passage", 1),
                      ("corrugation_exit", 0), ("corrugation_entry", 1), ("corrugation_exit", 1)]  # fmt: skip
@@ -223,8 +223,9 @@ def test_defects_keep_chunk_invariance_and_determinism():
         sim = Simulator(s, seed=5, ramp_s=0.1)
         chunks, ev = [], []
         for m in sizes:
-            chunks.append(sim.step(m))
-            ev += sim.take_events()
+            span = sim.advance(m)
+            chunks.append(span.chunk)
+            ev += span.events
         runs.append((Chunk.concatenate(chunks).data, ev))
     assert np.array_equal(runs[0][0], runs[1][0])
     assert runs[0][1] == runs[1][1] and len(runs[0][1]) > 0
@@ -242,8 +243,9 @@ def test_flat_impact_force_rises_to_a_maximum_then_contact_is_lost():
         s = _smooth(speed_mps=v / 3.6, defects=(defects.WheelFlat(0, length_m=0.05, angle_rad=1.0),))
         sim = Simulator(s, ramp_s=0.05)
         n = int((0.1 + 4 * 2 * np.pi * R / s.speed_mps) * sim.fs)
-        f = sim.step(n)[W0 + "contact_force"]
-        ks = [e.sample_index for e in sim.take_events() if e.sample_index + 400 < n]
+        span = sim.advance(n)
+        f = span.chunk[W0 + "contact_force"]
+        ks = [e.sample_index for e in span.events if e.sample_index + 400 < n]
         peaks.append(np.mean([f[k : k + 400].max() for k in ks]))
         lost.append(sim.lost_contact_samples)
     assert lost[0] == 0 and min(lost[1:]) > 0
@@ -269,7 +271,7 @@ def test_dipped_joint_p2_against_the_linearised_model_and_jenkins():
     runs = []
     for ds in ((), (dip,)):
         sim = Simulator(base.replace(defects=ds), ramp_s=0.2, x_start_m=0.0)
-        runs.append(sim.step(int(1.2 * sim.fs)))
+        runs.append(sim.advance(int(1.2 * sim.fs)).chunk)
     fs = sim.fs
     df = runs[1][W0 + "contact_force"] - runs[0][W0 + "contact_force"]
     r = runs[1][W0 + "roughness"] - runs[0][W0 + "roughness"]
@@ -309,10 +311,10 @@ def test_corrugation_force_line_matches_the_frequency_domain_model():
     corr = defects.Corrugation(-1e3, 1e3, lam, amp, taper_m=0.0)
     s = _smooth(kinematics="stationary", rotation=False, defects=(corr,))
     sim = Simulator(s, ramp_s=0.1, support="continuous", contact_model="linear")
-    sim.step(int(0.3 * sim.fs))
+    sim.advance(int(0.3 * sim.fs))
     f0 = s.speed_mps / lam
     n = int(round(round(0.5 * f0) * sim.fs / f0))  # close to an integer number of periods
-    x = sim.step(n)[W0 + "contact_force"]
+    x = sim.advance(n).chunk[W0 + "contact_force"]
     t = np.arange(n) / sim.fs
     win = np.hanning(n)
     line = 2 * abs(np.sum((x - x.mean()) * win * np.exp(-2j * np.pi * f0 * t))) / win.sum()

@@ -117,8 +117,8 @@ def test_coupled_wheelsets_share_the_static_rail_deflection():
     for k in range(2):
         force = c[f"wheelset_{k}/contact_force"]
         assert np.isfinite(force).all() and abs(force.mean() / 65e3 - 1) < 1e-3
-    y_one = Simulator(slow, seed=2).step(1)[W0 + "rail_displacement"][0]
-    y_two = Simulator(s, seed=2).step(1)[W0 + "rail_displacement"][0]
+    y_one = Simulator(slow, seed=2).advance(1).chunk[W0 + "rail_displacement"][0]
+    y_two = Simulator(s, seed=2).advance(1).chunk[W0 + "rail_displacement"][0]
     xi = np.arange(16) * s.track.spacing_m / 16
     f0 = np.array([0.02])
     own = np.mean([track.receptance(s.track, f0, x, x, "discrete")[0].real for x in xi])

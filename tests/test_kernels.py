@@ -6,7 +6,8 @@ import pytest
 
 import rollnoise_core as rc
 from rollnoise_core import greens
-from rollnoise_core.timedomain import RING_BLOCK, Simulator
+from rollnoise_core.railengines import RING_BLOCK
+from rollnoise_core.timedomain import Simulator
 
 pytestmark = pytest.mark.kernels
 
@@ -34,9 +35,9 @@ def test_contact_loop_through_the_ramp_and_a_ring_wrap(options):
     kin = options.pop("kinematics", "moving")
     s = rc.case("stiff-300").replace(kinematics=kin, roughness_offset_db=5.0)
     sim = Simulator(s, n_bins=4, ramp_s=0.1, seed=1, **options)  # default engine: harmonic
-    first = sim.step(8)
+    first = sim.advance(8).chunk
     assert first["wheelset_0/contact_force"][0] == pytest.approx(s.preload_n, rel=1e-9)
-    rest = sim.step(int(0.1 * sim.fs) + 2 * RING_BLOCK)
+    rest = sim.advance(int(0.1 * sim.fs) + 2 * RING_BLOCK).chunk
     assert np.isfinite(rest.data).all()
     assert (rest["wheelset_0/contact_force"] >= 0).all() and rest["wheelset_0/contact_force"].std() > 100.0
 
@@ -47,5 +48,5 @@ def test_harmonic_kernel_with_coupled_wheelsets():
 
     s = rc.case("soft-300").replace(train=train.preset("bogie"), roughness_offset_db=5.0)
     sim = Simulator(s, ramp_s=0.1, seed=1)
-    c = sim.step(int(0.1 * sim.fs) + RING_BLOCK + 100)
+    c = sim.advance(int(0.1 * sim.fs) + RING_BLOCK + 100).chunk
     assert np.isfinite(c.data).all() and c["wheelset_1/contact_force"].std() > 100.0

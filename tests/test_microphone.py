@@ -8,7 +8,7 @@ import pytest
 import soundfile
 from scipy import special
 
-from rollnoise_core import case, microphone, passby, soundpower, spectra, track, train
+from rollnoise_core import case, microphone, mictable, passby, runs, soundpower, spectra, track, train
 from rollnoise_core.chunk import Chunk
 from rollnoise_core.radiation import Radiators
 
@@ -35,7 +35,7 @@ def _spec(**kw):
         sleepers=True,
     )
     base.update(kw)
-    return microphone.MicTableSpec(**base)
+    return mictable.MicTableSpec(**base)
 
 
 @pytest.mark.parametrize("name", ["soft-300", "stiff-300"])
@@ -45,8 +45,8 @@ def test_table_rows_equal_direct_sum_over_the_periodic_track(name):
     tr = case(name).track
     spec = _spec()
     f = np.array([125.0, 630.0, 1250.0, 2500.0])
-    h = microphone.rows_spectrum(tr, spec, RAD, f)
-    a = microphone._loads(tr, spec, RAD, f).reshape(-1, f.size)
+    h = mictable.rows_spectrum(tr, spec, RAD, f)
+    a = mictable._loads(tr, spec, RAD, f).reshape(-1, f.size)
     d, m = tr.spacing_m, spec.points_per_bay
     x = (np.arange(spec.n_bays)[:, None] * d + np.arange(m)[None, :] * d / m).ravel()
     pt = track.periodic_track(tr, f)
@@ -68,10 +68,10 @@ def test_line_source_gives_the_two_dimensional_field():
     spec = _spec(
         offset_m=0.5 * nb * tr.spacing_m, n_bays=nb, window_m=0.5 * nb * tr.spacing_m - 1.0, taper_m=30.0
     )
-    spec = microphone.MicTableSpec(**{**spec.__dict__, "sleepers": False, "points_per_bay": 16})
+    spec = mictable.MicTableSpec(**{**spec.__dict__, "sleepers": False, "points_per_bay": 16})
     f = np.array([500.0, 1000.0, 2000.0])
     w = 2 * np.pi * f
-    a = microphone._loads(tr, spec, RAD, f) / (1j * w)  # per unit velocity
+    a = mictable._loads(tr, spec, RAD, f) / (1j * w)  # per unit velocity
     p = np.abs(a.reshape(-1, f.size).sum(axis=0))
     k, r = w / C_AIR, np.hypot(spec.lateral_m, spec.dz_rail_m)
     q = np.sqrt(4 * C_AIR * RAD.rail.power_per_length_factor(f, C_AIR) / w)
@@ -221,7 +221,7 @@ def _passby(name):
             for q in ("rail", "wheel"):
                 kept.setdefault((r, q), []).append(ch[f"wheelset_0/{q}_velocity"][inside])
 
-    rec = microphone.record_passby(
+    rec = runs.record_passby(
         s0.replace(train=one),
         microphone.MicrophonePosition(0.0),
         fs_hz=12800.0,
@@ -357,8 +357,8 @@ def test_microphone_stream_rides_on_a_simulator_as_record_passby_runs_two():
     opts = {"f_max_hz": 2500.0, "window_m": 12.0, "taper_m": 3.0, "phases": 32, "points_per_bay": 8}
     x0 = microphone.start_position(s, pos, 12.0, 0.5)
     near = Simulator(s, fs_hz=12800.0, seed=4, x_start_m=x0)
-    stream = microphone.MicrophoneStream(near, pos, 2, **opts)
-    assert stream.far.seed == 5 and stream.far.x_start == x0
+    stream = runs.MicrophoneStream(near, pos, 2, **opts)
+    assert stream.far.sim.seed == 5 and stream.far.sim.x_start == x0
     a, b = (
         Simulator(s, fs_hz=12800.0, seed=4, x_start_m=x0),
         Simulator(s, fs_hz=12800.0, seed=5, x_start_m=x0),
@@ -366,8 +366,8 @@ def test_microphone_stream_rides_on_a_simulator_as_record_passby_runs_two():
     stage = microphone.MicrophoneStage(s, pos, 12800.0, rails=2, **opts)
     got, want = [], []
     for _ in range(12):
-        got.append(stream.push(near.step(1024)))
-        want.append(stage.push([a.step(1024), b.step(1024)]))
+        got.append(stream.push(near.advance(1024).chunk))
+        want.append(stage.push([a.advance(1024).chunk, b.advance(1024).chunk]))
     g, w = Chunk.concatenate(got), Chunk.concatenate(want)
     assert g.first_sample_index == w.first_sample_index and np.array_equal(g.data, w.data)
     assert np.sqrt(np.mean(g["pressure"] ** 2)) > 0
@@ -376,4 +376,4 @@ def test_microphone_stream_rides_on_a_simulator_as_record_passby_runs_two():
     assert "\n" not in str(e.value)
     faster = s.replace(speed_mps=70.0)
     stream.set_scenario(faster)
-    assert stream.far.scenario.speed_mps == 70.0
+    assert stream.far.sim.scenario.speed_mps == 70.0

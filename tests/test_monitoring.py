@@ -67,9 +67,8 @@ def test_corrugation_detector_finds_line_wavelength_and_amplitude():
     for ds in ((corr,), ()):
         s = rc.case("stiff-300").replace(speed_mps=v, measurements=(m,), defects=ds)
         sim = Simulator(s, seed=4, ramp_s=0.2, x_start_m=40.0 - 0.2 * v - 30.0)
-        sim.step(int((64.0 - sim.x_start) / v * sim.fs))
-        aba = sim.take_streams()["measured/aba"]
-        events = sim.take_events()
+        span = sim.advance(int((64.0 - sim.x_start) / v * sim.fs))
+        aba, events = span.streams["measured/aba"], list(span.events)
         found = _replay(lambda s=s: monitoring.CorrugationDetector.for_scenario(s, 12800.0),
                         aba.first_sample_index, aba.data[0], [aba.n_samples])  # fmt: skip
         results.append((found, events, aba, s))
@@ -175,8 +174,8 @@ def wild_run():
     s = base.replace(sensors=sensors, defects=(defects.WheelFlat(0, length_m=0.04, angle_rad=angle),))
     sim = Simulator(s, seed=3, ramp_s=ramp, sensor_reach_m=reach, x_start_m=x_start)
     n = int((x_site + N_CRIBS * d + 1.0 - x_start) / v * sim.fs)
-    steps = [(sim.step(1024), sim.take_streams()) for _ in range(-(-n // 1024))]
-    return sim, steps, sim.take_events()
+    spans = [sim.advance(1024) for _ in range(-(-n // 1024))]
+    return sim, [(sp.chunk, sp.streams) for sp in spans], [e for sp in spans for e in sp.events]
 
 
 def _channels(steps, monitor):

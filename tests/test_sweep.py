@@ -184,7 +184,7 @@ def _fresh_run(scenario, seed: int, n: int) -> dict:
     code = (
         "import pickle, sys; from rollnoise_core.timedomain import Simulator; "
         "s, seed, n = pickle.loads(sys.stdin.buffer.read()); "
-        "c = Simulator(s, fs_hz=12800.0, seed=seed, ramp_s=0.05).step(n); "
+        "c = Simulator(s, fs_hz=12800.0, seed=seed, ramp_s=0.05).advance(n).chunk; "
         "sys.stdout.buffer.write(pickle.dumps({k: c[k] for k in c.names}))"
     )
     done = subprocess.run(

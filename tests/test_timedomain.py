@@ -152,7 +152,7 @@ def test_results_do_not_depend_on_chunk_sizes_and_repeat_for_a_seed():
 
     def series(sizes, seed=7):
         sim = Simulator(s, seed=seed)
-        return Chunk.concatenate([sim.step(n) for n in sizes]).data
+        return Chunk.concatenate([sim.advance(n).chunk for n in sizes]).data
 
     n = 60000
     a = series([n])
@@ -201,11 +201,11 @@ def test_no_start_up_transient_after_the_ramp(name):
 def test_unbounded_run_keeps_memory_bounded_and_does_not_drift():
     s = rc.case("soft-300")
     sim = Simulator(s, seed=9)
-    sim.step(int(0.6 * sim.fs))
+    sim.advance(int(0.6 * sim.fs))
     means = []
     tracemalloc.start()
     for k in range(60):
-        c = sim.step(12800)
+        c = sim.advance(12800).chunk
         means.append(c[W0 + "contact_force"].mean())
         if k == 10:
             base = tracemalloc.take_snapshot()
@@ -223,11 +223,11 @@ def test_unbounded_run_keeps_memory_bounded_and_does_not_drift():
 def test_speed_change_switches_table_without_a_gap():
     s = rc.case("stiff-300")
     sim = Simulator(s, seed=3)
-    a = sim.step(30000)
+    a = sim.advance(30000).chunk
     new = s.replace(speed_mps=250 / 3.6)
     sim.prepare(new)
     start = sim.set_scenario(new)
-    b = sim.step(30000)
+    b = sim.advance(30000).chunk
     assert b.first_sample_index == a.first_sample_index + a.n_samples
     assert a.first_sample_index + a.n_samples <= start < b.first_sample_index + 8
     dx = np.diff(np.concatenate([a[W0 + "contact_position"], b[W0 + "contact_position"]]))
@@ -242,13 +242,13 @@ def test_speed_change_switches_table_without_a_gap():
 def test_roughness_level_change_is_ramped_not_stepped():
     s = rc.case("soft-300")
     sim = Simulator(s, seed=3)
-    sim.step(30000)
+    sim.advance(30000)
     sim.set_scenario(s.replace(roughness_offset_db=0.0))
-    r = sim.step(20000)[W0 + "roughness"]
+    r = sim.advance(20000).chunk[W0 + "roughness"]
     loud = r[-5000:].std()
-    assert loud / np.std(Simulator(s, seed=3).step(30000)[W0 + "roughness"][-5000:]) == pytest.approx(
-        10**0.5, rel=0.15
-    )
+    assert loud / np.std(
+        Simulator(s, seed=3).advance(30000).chunk[W0 + "roughness"][-5000:]
+    ) == pytest.approx(10**0.5, rel=0.15)
     assert np.abs(np.diff(r)).max() < 20 * np.abs(np.diff(r[-5000:])).mean()
 
 
@@ -281,6 +281,6 @@ def test_bad_scenarios_and_runtime_changes_are_rejected():
     with pytest.raises(ValueError, match=r"scenario wheel: cannot change at run time"):
         sim.set_scenario(s.replace(wheel=s.wheel.replace(mass_kg=500.0)))
     with pytest.raises(ValueError, match=r"n = 0: must be an integer in \[1, "):
-        sim.step(0)
+        sim.advance(0)
     with pytest.raises(ValueError, match=r"fs_hz = 25600: too low for the wheel mode at 12000 Hz"):
         Simulator(s.replace(wheel=s.wheel.replace(modes=(wheel.WheelMode(12000.0, 2, 50.0),))))

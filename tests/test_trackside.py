@@ -22,8 +22,7 @@ def _slow(name="soft-300", speed=5.0):
 def _streams(sim: Simulator, seconds: float, chunk: int = 16384) -> dict[str, Chunk]:
     got = {}
     for _ in range(int(np.ceil(seconds * sim.fs / chunk))):
-        sim.step(chunk)
-        for k, c in sim.take_streams().items():
+        for k, c in sim.advance(chunk).streams.items():
             got.setdefault(k, []).append(c)
     return {k: Chunk.concatenate(v) for k, v in got.items()}
 
@@ -90,12 +89,12 @@ def test_fixed_point_transfer_matches_the_periodic_track(distance):
     x_c = d / 2
     s = s0.replace(kinematics="stationary", rotation=False, sensors=(TracksideSensor("s", x_c + distance),))
     sim = Simulator(s, seed=2, x_contact_m=x_c)
-    sim.step(int(1.0 * sim.fs))
-    sim.take_streams()
+    sim.advance(int(1.0 * sim.fs))
     forces, got = [], []
     for _ in range(40):
-        forces.append(sim.step(8192))
-        got.append(sim.take_streams()["trackside/s"])
+        span = sim.advance(8192)
+        forces.append(span.chunk)
+        got.append(span.streams["trackside/s"])
     y = Chunk.concatenate(got)
     f_all = Chunk.concatenate(forces)[W0 + "contact_force"]
     dec = sim.trackside.decimation  # the force on the stage's grid, at the same instants
@@ -156,13 +155,13 @@ def test_bogie_coupling_changes_the_bands_and_stays_bounded():
     assert diff > 0.3
     # one hour at 12.8 kHz in 5-minute segments: bounded and stationary
     sim = Simulator(s, seed=6, fs_hz=12800.0)
-    sim.step(int(sim.fs))
+    sim.advance(int(sim.fs))
     per_segment = int(300 * sim.fs) // 65536
     stats = []
     for _ in range(12):
         peak, sq, n = 0.0, np.zeros(2), 0
         for _ in range(per_segment):
-            c = sim.step(65536)
+            c = sim.advance(65536).chunk
             f = np.array([c[f"wheelset_{k}/contact_force"] for k in range(2)])
             assert np.isfinite(f).all()
             peak = max(peak, float(f.max()))
@@ -184,12 +183,12 @@ def test_axle_box_acceleration_is_the_rigid_mass_response():
         measurements=(Measurement("ab", "wheelset_0/axlebox_acceleration", fs_hz=12800.0),),
     )
     sim = Simulator(s, seed=7)
-    sim.step(int(0.6 * sim.fs))
-    sim.take_streams()
+    sim.advance(int(0.6 * sim.fs))
     chunks, measured = [], []
     for _ in range(30):
-        chunks.append(sim.step(8192))
-        measured.append(sim.take_streams()["measured/ab"])
+        span = sim.advance(8192)
+        chunks.append(span.chunk)
+        measured.append(span.streams["measured/ab"])
     c = Chunk.concatenate(chunks)
     m = Chunk.concatenate(measured)
     mass = s.wheel.mass_kg

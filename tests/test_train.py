@@ -58,7 +58,7 @@ def test_train_output_does_not_depend_on_chunk_sizes(speed_kmh):
         out, k, i = [], 0, 0
         while i < n:
             m = min(sizes[k % len(sizes)], n - i)
-            out.append(sim.step(m).data)
+            out.append(sim.advance(m).chunk.data)
             i, k = i + m, k + 1
         return np.concatenate(out, axis=1)
 

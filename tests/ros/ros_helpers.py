@@ -52,16 +52,28 @@ _COMMON_DOMAIN_IDS = {0, 1, 2, 7, 10, 42, 51, 69, 77, 88, 99, 100, 101}
 DOMAIN_IDS = [d for d in range(1, 102) if d not in _COMMON_DOMAIN_IDS]
 
 
+def _worker() -> int:
+    """Number of this pytest-xdist worker (gw0 -> 0, gw1 -> 1, ...), 0 without xdist."""
+    name = os.environ.get("PYTEST_XDIST_WORKER", "")
+    return int(name[2:]) if name.startswith("gw") else 0
+
+
 def _domain_id() -> int:
+    """A private ROS domain: ROLLNOISE_TEST_DOMAIN_ID (plus the xdist worker number), else one
+    drawn from the run (xdist's run id, or this process) and offset by the worker number, so
+    that the parallel workers of one run never share a domain."""
     forced = os.environ.get("ROLLNOISE_TEST_DOMAIN_ID")
     if forced:
-        return int(forced)
-    return DOMAIN_IDS[os.getpid() % len(DOMAIN_IDS)]
+        return int(forced) + _worker()
+    run = os.environ.get("PYTEST_XDIST_TESTRUNUID")
+    base = int(run[:8], 16) if run else os.getpid()
+    return DOMAIN_IDS[(base + _worker()) % len(DOMAIN_IDS)]
 
 
 def setup_env() -> dict:
-    if os.environ.get("_ROLLNOISE_TEST_ENV"):
-        return dict(os.environ)  # already done (by this process or a parent)
+    worker = os.environ.get("PYTEST_XDIST_WORKER", "")
+    if os.environ.get("_ROLLNOISE_TEST_ENV") and os.environ.get("_ROLLNOISE_TEST_WORKER", "") == worker:
+        return dict(os.environ)  # already done (by this process or a parent of the same worker)
     env = os.environ
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     env["ROS_DOMAIN_ID"] = str(_domain_id())
@@ -88,6 +100,7 @@ def setup_env() -> dict:
         env["ROLLNOISE_CACHE"] = cache
     env["PYTHONUNBUFFERED"] = "1"
     env["_ROLLNOISE_TEST_ENV"] = str(os.getpid())
+    env["_ROLLNOISE_TEST_WORKER"] = worker
     return dict(env)
 
 
@@ -462,7 +475,7 @@ def _direct_run_here(
     for k in range(n_chunks):
         if change_at is not None and k == change_at:
             valid_from = sim.set_scenario(make(**{**overrides, **change}))
-        c = sim.step(chunk)
+        c = sim.advance(chunk).chunk
         for spec in channels:
             rows[spec.name].append(spec.quantity.sign * c[spec.core_channel])
     return {k: np.concatenate(v) for k, v in rows.items()}, valid_from
@@ -484,9 +497,9 @@ def _direct_streams_here(scenario, n_chunks: int, seed=0, fs=FS, chunk=1024):
     first = {}
     positions = []
     for _ in range(n_chunks):
-        c = sim.step(chunk)
-        positions.append(sim.track_positions(c.first_sample_index))
-        streams = sim.take_streams()
+        span = sim.advance(chunk)
+        c, streams = span.chunk, span.streams
+        positions.append(span.positions_m)
         for spec in channels:
             src = streams.get(spec.stream) if spec.stream else c
             if src is not None:
@@ -512,9 +525,9 @@ def _direct_monitor_here(scenario, n_chunks: int, seed=0, fs=FS, chunk=1024):
     monitor = Monitor.for_simulator(sim)
     events, found = [], []
     for _ in range(n_chunks):
-        c = sim.step(chunk)
-        events += sim.take_events()
-        found += monitor.push(c, sim.take_streams())
+        span = sim.advance(chunk)
+        events += span.events
+        found += monitor.push(span.chunk, span.streams)
     end = n_chunks * chunk
     return [e.to_dict() for e in events if e.sample_index < end], [d.to_dict() for d in found]
 
@@ -528,7 +541,8 @@ def _direct_microphone_here(case, n_chunks: int, x_m, window_m, rails=2, seed=0,
     """What the simulator node publishes with ``microphone:=true``: {channel: samples} [Pa],
     the first sample index, and the simulator's start position."""
     from rollnoise_core import scenario as sc
-    from rollnoise_core.microphone import MicrophonePosition, MicrophoneStream, start_position
+    from rollnoise_core.microphone import MicrophonePosition, start_position
+    from rollnoise_core.runs import MicrophoneStream
     from rollnoise_core.timedomain import DEFAULT_RAMP_S, Simulator
 
     s = sc.case(case)
@@ -536,7 +550,7 @@ def _direct_microphone_here(case, n_chunks: int, x_m, window_m, rails=2, seed=0,
     x0 = min(Simulator.default_x_start(s), start_position(s, pos, window_m, DEFAULT_RAMP_S))
     sim = Simulator(s, fs_hz=fs, seed=seed, x_start_m=x0)
     mic = MicrophoneStream(sim, pos, rails, window_m=window_m)
-    parts = [mic.push(sim.step(chunk)) for _ in range(n_chunks)]
+    parts = [mic.push(sim.advance(chunk).chunk) for _ in range(n_chunks)]
     parts = [p for p in parts if p.n_samples]
     return {n: np.concatenate([p[n] for p in parts]) for n in mic.names}, parts[0].first_sample_index, x0
 

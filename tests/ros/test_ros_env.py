@@ -128,3 +128,18 @@ def test_guard_sets_localhost_before_rclpy_import():
     r = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=60)
     assert r.returncode == 0, r.stderr
     assert r.stdout.split() == ["LOCALHOST", "True"]
+
+
+def test_parallel_workers_of_one_run_get_distinct_domains(monkeypatch):
+    """pytest-xdist workers gw0..gw7 of one run draw eight different private domains, none of
+    them a common default; this worker's environment holds its own."""
+    assert os.environ["ROS_DOMAIN_ID"] == str(H._domain_id())
+    monkeypatch.delenv("ROLLNOISE_TEST_DOMAIN_ID", raising=False)
+    monkeypatch.setenv("PYTEST_XDIST_TESTRUNUID", "5f3a9c0e11d24b7e")
+    ids = []
+    for k in range(8):
+        monkeypatch.setenv("PYTEST_XDIST_WORKER", f"gw{k}")
+        ids.append(H._domain_id())
+    assert len(set(ids)) == 8 and all(1 <= d <= 101 and d not in H._COMMON_DOMAIN_IDS for d in ids)
+    monkeypatch.setenv("ROLLNOISE_TEST_DOMAIN_ID", "60")
+    assert H._domain_id() == 67  # forced, plus the worker number (gw7)

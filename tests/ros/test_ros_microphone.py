@@ -65,6 +65,7 @@ def test_microphone_stream_equals_the_core(tmp_path, procs):
     assert x0 < X_MIC - WINDOW  # the start-up ramp ends before the window
 
 
+@pytest.mark.realtime
 def test_microphone_refuses_a_pad_change(procs):
     """The microphone's rail table is built for the track: a pad change is rejected with its
     reason; a speed change is accepted; the stream goes on."""

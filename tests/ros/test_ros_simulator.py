@@ -51,7 +51,7 @@ def check_stream(msgs_by_topic, expected, n_chunks, t0_ns=None):
 
 def test_round_trip_simulator_record_replay(tmp_path, procs):
     """simulator (pacing max, 1 s) -> record -> replay -> subscriber: every chunk, contiguous,
-    bit for bit equal to Simulator(...).step() with the same seed and REP-103 signs. The recorder
+    bit for bit equal to Simulator(...).advance().chunk with the same seed and REP-103 signs. The recorder
     is stopped with SIGINT right after the simulator exits: it loses nothing (acks + drain)."""
     from rollnoise_core.scenario import from_parameters
     from rollnoise_ros.bag import open_bag
@@ -174,6 +174,7 @@ def test_two_simulators_side_by_side_in_their_namespaces(tmp_path, procs):
         assert mine[H.SCENARIO][0].seed == seed
 
 
+@pytest.mark.realtime
 def test_parameter_changes_mid_stream(tmp_path, procs):
     """Rejected changes keep the stream going; speed 300 -> 250 km/h is applied between chunks
     with no gap, a new latched scenario with the right valid_from, data bit-equal to a direct run
@@ -364,6 +365,7 @@ def _after(msgs, v):
     return any(m.kind == Spectrum.KIND_MEASURED and m.first_sample_index >= v for m in msgs)
 
 
+@pytest.mark.serial
 def test_recorders_sigint_and_sigkill_with_simulator_source(tmp_path, procs):
     """Two recorders on a live simulator stream: SIGINT stops one mid-stream (complete bag),
     SIGKILL kills the other (recoverable); both hold a contiguous, bit-exact prefix."""

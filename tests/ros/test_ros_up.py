@@ -5,6 +5,7 @@ import signal
 import time
 
 import numpy as np
+import pytest
 import ros_helpers as H
 
 from rollnoise_core.spectra import third_octave_centres
@@ -28,6 +29,7 @@ def check_bag_against_direct(bag, n_chunks, **run):
     return msgs
 
 
+@pytest.mark.realtime
 def test_up_runs_the_pipeline_and_reports(tmp_path, procs):
     out, summary_file = tmp_path / "bags" / "run", tmp_path / "summary.json"
     up = procs.start(
