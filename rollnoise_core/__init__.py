@@ -62,7 +62,32 @@ Conventions, stated once for the whole package (in full: docs/physics.md §1)
   (docs/physics.md §1.5, docs/ROS.md).
 """
 
-from .scenario import CASE_NAMES, Scenario, case, paper_case
+from importlib import import_module
 
-__all__ = ["Scenario", "paper_case", "case", "CASE_NAMES"]
+#: The front door, imported on first use (``import rollnoise_core`` stays cheap: the engine
+#: loads numba): name -> module that defines it.
+_EXPORTS = {
+    "Simulator": "timedomain",
+    "Span": "span",
+    "Chunk": "chunk",
+    "Scenario": "scenario",
+    "case": "scenario",
+    "paper_case": "scenario",
+    "CASE_NAMES": "scenario",
+    "predict": "freqdomain",
+}
+
+__all__ = sorted(_EXPORTS)
 __version__ = "0.1.0"
+
+
+def __getattr__(name: str):
+    if name in _EXPORTS:
+        value = getattr(import_module(f".{_EXPORTS[name]}", __name__), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_EXPORTS))

@@ -29,7 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import cache, kernels, track, validate
+from . import cache, tablekernels, track, validate
 from .track import Track
 
 VERSION = 5
@@ -134,7 +134,7 @@ def build_table(tr: Track, spec: TableSpec, progress=None) -> np.ndarray:
         rot[0] = 1.0
         if spec.support == "continuous":
             waves = track.beam_waves(tr, f, track.foundation_stiffness(tr, f))
-            rows = kernels.moving_free_table(
+            rows = tablekernels.moving_free_table(
                 spec.offset_m - m * step, -m, step, spec.n_lags + m, waves.k, waves.amp, weights, rot
             )[None, :]
             if progress:
@@ -182,14 +182,14 @@ def moving_row(
     pt: track.PeriodicTrack, xi: float, offset_m: float, step: float, weights, rot, out, j0: int = 0
 ) -> None:
     """``out[j]``: response at ``xi + offset_m + (j + j0) step`` (a receiver moving with the force)
-    to a unit impulse at xi applied j + j0 samples earlier (kernels.green_row; j0 < 0 gives the
+    to a unit impulse at xi applied j + j0 samples earlier (tablekernels.green_row; j0 < 0 gives the
     negative lags of the band-limited response too)."""
     d = pt.spacing
     x0 = xi + offset_m + j0 * step
     x1 = x0 + (out.size - 1) * step
     m_lo, m_hi = int(np.floor(min(x0, x1) / d)), int(np.floor(max(x0, x1) / d))
     p, q = bay_fields(pt, xi, m_lo, m_hi)
-    kernels.green_row(x0, j0, xi, step, d, m_lo, pt.waves.k, pt.waves.amp, p, q, weights, rot, out)
+    tablekernels.green_row(x0, j0, xi, step, d, m_lo, pt.waves.k, pt.waves.amp, p, q, weights, rot, out)
 
 
 # ----------------------------------------------------------------------------------------

@@ -42,7 +42,7 @@ Sources (e^{+i w t}; air rho, c of :class:`rollnoise_core.radiation.Radiators`):
   (2 pi R)`` (delay ``R/c``, spreading ``1/R``), is one table of source positions by lags,
   built in the frequency domain (rail points every ``d / points_per_bay``, source rows every
   ``d / phases``) and scattered from the wheels' forces exactly as a trackside sensor is
-  (:func:`rollnoise_core.kernels.scatter_sensor`). The moving load's Doppler effect is in the
+  (:func:`rollnoise_core.tablekernels.scatter_sensor`). The moving load's Doppler effect is in the
   rows' dependence on ``x_s``.
 * **Sleepers** (optional, default on): the half sleeper under each rail seat, velocity
   ``T_s v_r(x_n)`` (:func:`rollnoise_core.soundpower.sleeper_transmissibility`), as a point

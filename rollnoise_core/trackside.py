@@ -20,7 +20,7 @@ and never delays it.
   reported: the largest row at the reach relative to the largest row).
 * **Rate**: the forces are low-passed and decimated by ``decimation`` (2 when the band allows
   it: the table then has half the lags at half the rate, a quarter of the work) before they
-  are scattered into the sensor's ring, as the table engine scatters (kernels.scatter_sensor).
+  are scattered into the sensor's ring, as the table engine scatters (tablekernels.scatter_sensor).
 * **Derivatives**: velocity and acceleration by least-squares FIR differentiators exact to
   0.05 % up to 0.4 of the sensor rate (the engine's central differences lose 1 dB there).
 
@@ -37,7 +37,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.signal
 
-from . import cache, greens, kernels, track, validate
+from . import cache, greens, kernels, tablekernels, track, validate
 from .chunk import Chunk
 from .sensors import TracksideSensor
 
@@ -172,12 +172,12 @@ class _Point:
         above = np.abs(table) > ONSET_SHARE * np.abs(table).max()
         self.onset = np.where(above.any(axis=1), above.argmax(axis=1), self.n_lags).astype(np.int64)
         self.x0, self.step = x0, step
-        self.ring = np.zeros(kernels.SENSOR_BLOCK + self.n_lags + 2 * g)
+        self.ring = np.zeros(tablekernels.SENSOR_BLOCK + self.n_lags + 2 * g)
         self.head = np.zeros(1, np.int64)
 
     def run(self, force: np.ndarray, pos: np.ndarray) -> np.ndarray:
         out = np.empty(force.shape[1])
-        kernels.scatter_sensor(
+        tablekernels.scatter_sensor(
             self.table, self.x0, self.step, self.onset, self.ring, self.head, force, pos, out
         )
         return out

@@ -1,0 +1,214 @@
+"""The numba kernels that build tables and run the fixed sensors (compiled once, cached on
+disk; the engines' per-sample loops are in :mod:`rollnoise_core.kernels`).
+
+Tables (greens.py): :func:`green_row` -- one row of a moving-point Green's function table of
+the periodic track; :func:`moving_free_table` -- the same for the continuously supported rail.
+
+Sensors (trackside.py): :func:`scatter_sensor` -- a fixed point's response to the moving
+wheel forces, scattered from its table into a ring, as the table engine scatters.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from .kernels import GROUP, _scatter
+
+# ----------------------------------------------------------------------------------------
+# Moving-point Green's function tables
+
+
+@njit(cache=True, fastmath={"contract"})
+def _green_lag(n, ar, ai, br, bi, cr, ci, pa_r, pa_i, pb_r, pb_i, pc_r, pc_i, fr, fi, gr, gi, dr, di):
+    """One lag of green_row on split real/imaginary arrays: returns sum Re(a pa + b pb + c pc)
+    and advances pa *= f, pb *= g, pc *= d. Summed in order, without reassociation: a
+    vectorised sum gave tables whose last bits depended on whether the process had compiled the
+    kernel or loaded it from numba's cache, and the pole fit built on the table turned that
+    1e-12 into other poles (docs/engine.md §2.1); in order, the build takes twice as long."""
+    acc = 0.0
+    for t in range(n):
+        acc += (
+            ar[t] * pa_r[t]
+            - ai[t] * pa_i[t]
+            + br[t] * pb_r[t]
+            - bi[t] * pb_i[t]
+            + cr[t] * pc_r[t]
+            - ci[t] * pc_i[t]
+        )
+        x, y = pa_r[t], pa_i[t]
+        pa_r[t] = x * fr[t] - y * fi[t]
+        pa_i[t] = x * fi[t] + y * fr[t]
+        x, y = pb_r[t], pb_i[t]
+        pb_r[t] = x * gr[t] - y * gi[t]
+        pb_i[t] = x * gi[t] + y * gr[t]
+        x, y = pc_r[t], pc_i[t]
+        pc_r[t] = x * dr[t] - y * di[t]
+        pc_i[t] = x * di[t] + y * dr[t]
+    return acc
+
+
+@njit(cache=True, nogil=True)
+def green_row(x0, j0, xi, step, spacing, m_lo, k, amp, p, q, w, rot, out):
+    """One row of a moving Green's function table, by recurrence along the lag:
+
+    ``out[j] = sum_f w_f Re(G(x_j, xi, w_f) exp(i w_f (j + j0) dt))``, ``x_j = x0 + j step``, with the
+    field of the infinite periodic track in the form of track.PeriodicTrack
+    ``G(x, xi) = sum_i amp_i exp(-i k_i |x - xi|) + p[m, i] exp(-i k_i eta) + q[m, i] exp(-i k_i (d - eta))``
+    for x in bay m (``eta = x - m d``; row ``m - m_lo`` of p, q). Shapes: k, amp (2, nf);
+    p, q (n_bays, 2, nf); w, rot (nf,) with rot = exp(i w_f dt); step >= 0. The phasors (the
+    plane waves times exp(i w j dt)) are advanced by one complex multiplication per lag and
+    by one more at each bay crossing (eta -> eta - d); they are set exactly at j = 0 and
+    where the receiver passes the source. Releases the GIL (rows are built on threads)."""
+    nf = w.size
+    n = 2 * nf
+    fr, fi, gr, gi = np.empty(n), np.empty(n), np.empty(n), np.empty(n)  # exp(-+i k step) rot
+    er, ei = np.empty(n), np.empty(n)  # exp(i k d): eta -> eta - d
+    for i in range(2):
+        for f in range(nf):
+            t = i * nf + f
+            e = np.exp(-1j * k[i, f] * step)
+            v, u = e * rot[f], rot[f] / e
+            fr[t], fi[t], gr[t], gi[t] = v.real, v.imag, u.real, u.imag
+            v = np.exp(1j * k[i, f] * spacing)
+            er[t], ei[t] = v.real, v.imag
+    dr, di = np.empty(n), np.empty(n)
+    ar, ai, br, bi, cr, ci = np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n)
+    pa_r, pa_i, pb_r, pb_i, pc_r, pc_i = (
+        np.empty(n),
+        np.empty(n),
+        np.empty(n),
+        np.empty(n),
+        np.empty(n),
+        np.empty(n),
+    )
+    for i in range(2):
+        for f in range(nf):
+            c = w[f] * amp[i, f]
+            cr[i * nf + f], ci[i * nf + f] = c.real, c.imag
+    bay = -(1 << 62)
+    side = 0
+    for j in range(out.size):
+        x = x0 + j * step
+        m = int(np.floor(x / spacing))
+        s = 1 if x >= xi else -1
+        if s != side:  # start, or the receiver passes the source: every phasor set exactly
+            eta = x - m * spacing
+            r = abs(x - xi)
+            for i in range(2):
+                for f in range(nf):
+                    t = i * nf + f
+                    e_j = np.exp(1j * (np.angle(rot[f]) * (j + j0)))
+                    kk = k[i, f]
+                    v = np.exp(-1j * kk * eta) * e_j
+                    pa_r[t], pa_i[t] = v.real, v.imag
+                    v = np.exp(-1j * kk * (spacing - eta)) * e_j
+                    pb_r[t], pb_i[t] = v.real, v.imag
+                    v = np.exp(-1j * kk * r) * e_j
+                    pc_r[t], pc_i[t] = v.real, v.imag
+                    dr[t], di[t] = (fr[t], fi[t]) if s > 0 else (gr[t], gi[t])
+        elif m != bay:  # next bay: eta -> eta - d
+            for _ in range(m - bay):
+                for t in range(n):
+                    x_, y_ = pa_r[t], pa_i[t]
+                    pa_r[t], pa_i[t] = x_ * er[t] - y_ * ei[t], x_ * ei[t] + y_ * er[t]
+                    x_, y_ = pb_r[t], pb_i[t]
+                    pb_r[t], pb_i[t] = x_ * er[t] + y_ * ei[t], y_ * er[t] - x_ * ei[t]  # / exp(i k d)
+                    dn = er[t] * er[t] + ei[t] * ei[t]
+                    pb_r[t], pb_i[t] = pb_r[t] / dn, pb_i[t] / dn
+        if m != bay or s != side:
+            for i in range(2):
+                for f in range(nf):
+                    t = i * nf + f
+                    v = w[f] * p[m - m_lo, i, f]
+                    ar[t], ai[t] = v.real, v.imag
+                    v = w[f] * q[m - m_lo, i, f]
+                    br[t], bi[t] = v.real, v.imag
+            bay, side = m, s
+        out[j] = _green_lag(
+            n, ar, ai, br, bi, cr, ci, pa_r, pa_i, pb_r, pb_i, pc_r, pc_i, fr, fi, gr, gi, dr, di
+        )
+
+
+@njit(cache=True)
+def moving_free_table(offset, j0, step, n_lags, k, amp, weights, rot):
+    """h[j] = sum_k weights[k] Re(g(offset + j step, w_k) exp(i w_k (j + j0) dt)) for the continuously
+    supported rail, ``g(x) = sum_i amp_i exp(-i k_i |x|)`` (no supports, so no dependence on the
+    source phase). Shapes: k, amp (2, nf); weights, rot (nf,). The distance phasors are set
+    exactly at j = 0 and where the receiver passes the source."""
+    nf = weights.size
+    out = np.zeros(n_lags)
+    free = np.empty((2, nf), np.complex128)
+    d_free = np.empty((2, nf), np.complex128)
+    e = np.empty(nf, np.complex128)
+    for f in range(nf):
+        e[f] = np.exp(1j * np.angle(rot[f]) * j0)
+    side = 0
+    for j in range(n_lags):
+        x = offset + j * step
+        s = 1 if x >= 0.0 else -1
+        if s != side:
+            for i in range(2):
+                for f in range(nf):
+                    free[i, f] = np.exp(-1j * k[i, f] * abs(x))
+                    d_free[i, f] = np.exp(-1j * k[i, f] * step * s)
+            side = s
+        acc = 0.0
+        for f in range(nf):
+            g = amp[0, f] * free[0, f] + amp[1, f] * free[1, f]
+            acc += weights[f] * (g.real * e[f].real - g.imag * e[f].imag)
+            e[f] *= rot[f]
+            free[0, f] *= d_free[0, f]
+            free[1, f] *= d_free[1, f]
+        out[j] = acc
+    return out
+
+
+# ----------------------------------------------------------------------------------------
+# Trackside sensors
+
+SENSOR_BLOCK = 8192  # a sensor ring is shifted back every this many samples
+
+
+@njit(cache=True)
+def scatter_sensor(table, x0, step, onset, ring, head, force, pos, out):
+    """Advance a fixed sensor (trackside.py) by ``force.shape[1]`` samples, a multiple of
+    GROUP: for every wheel and group of GROUP samples whose positions ``pos`` [m] lie on the
+    table (row r at ``x0 + r step``; rows blended linearly), the group's forces times their
+    rows are added into the ring of future sensor values from the rows' onset lag on, as
+    :func:`run_table` scatters (``table`` has GROUP zero columns before lag 0 and after the
+    last lag, and a zero last row); ``out`` gets the completed values."""
+    n_w, n = force.shape
+    n_rows = table.shape[0] - 1
+    n_lags = table.shape[1] - 2 * GROUP
+    keep = n_lags + 2 * GROUP
+    block = ring.size - keep
+    h = head[0]
+    rows = np.empty(GROUP, np.int64)
+    ca = np.empty(GROUP)
+    cb = np.empty(GROUP)
+    for g0 in range(0, n, GROUP):
+        for a in range(n_w):
+            lo = n_lags
+            inside = True
+            for k in range(GROUP):
+                r = (pos[a, g0 + k] - x0) / step
+                if not (0.0 <= r < n_rows - 1):
+                    inside = False
+                    break
+                b = int(r)
+                w = r - b
+                rows[k] = b
+                ca[k] = force[a, g0 + k] * (1.0 - w)
+                cb[k] = force[a, g0 + k] * w
+                lo = min(lo, onset[b], onset[b + 1])
+            if inside and lo < n_lags:
+                _scatter(ring, h, table, rows, ca, cb, lo, n_lags + GROUP)
+        for k in range(GROUP):
+            out[g0 + k] = ring[h + k]
+        h += GROUP
+        if h >= block:
+            ring[:keep] = ring[h : h + keep]
+            ring[keep:] = 0.0
+            h = 0
+    head[0] = h
