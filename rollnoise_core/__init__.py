@@ -4,44 +4,66 @@ The models, their equations and the source of every parameter value are in docs/
 the time-domain algorithm and its numerics in docs/engine.md; the defects, their ground truth
 and the reference detector in docs/defects.md.
 
-Modules
--------
-scenario     Scenario (one case: track, wheel, speed, load, roughness, train) and the presets
-train        Train: the wheelsets on the rail (offsets, wheels, loads) and its presets
-track        Timoshenko rail on pads, sleepers and ballast: continuous, infinite periodic and
-             finite-Heckl receptances, decay rate, pinned-pinned frequency
-damping      how a loss factor becomes a complex stiffness: hysteretic, viscous, causal fit
-wheel        modal wheel (rigid mass and modes), stationary and rotating receptances
-contact      elliptic Hertz contact: constant, linear stiffness, static compression, filter
-roughness    1/3-octave roughness spectra, ISO 3095 limit, PSD conversions, streaming synthesis
-defects      wheel flats, rail joints, corrugation, out-of-round wheels: trajectories, ground truth
-monitoring   the reference detector: wheel flats at a WILD site, corrugation from the axle box
-spectra      1/3-octave bands and levels, Welch PSDs (offline and running), H1 estimate
-freqdomain   frequency-domain (TWINS-like) model: the paper's eqs. 3-5 and the extended model
-greens       moving-point Green's function table of the track (the table engine's rail)
-vectfit      z-domain vector fitting: rational (pole-residue) models of sampled responses
-railfit      the harmonic engine's rail: head table plus bay-harmonic pole filters, couplings
-cache        disk cache of built tables and models (atomic, keyed by their parameters)
-kernels      numba kernels: table rows and the per-sample wheel/rail/contact loops
-warmup       compiles the kernels into numba's cache once (make setup), so that processes agree
-timedomain   Simulator: the streaming time-domain model (harmonic and table engines)
-chunk        Chunk: a block of multichannel samples stamped with its first sample index
-decay        track decay rate by the EN 15461 procedure on the model's transfer receptances
-radiation    radiation efficiencies of rail, sleeper and wheel
-section2d    2-D boundary elements for a rigid cross-section (checks the rail radiation)
-soundpower   sound power of rail, sleepers and wheel from band velocity spectra
-passby       pass-by level L_pAeq,Tp (ISO 3095) at a trackside microphone
-microphone   virtual microphone: pressure over time from moving wheels and the rail line, WAV
-cnossos      CNOSSOS-EU rolling-noise emission, an independent absolute-level check
-paper        the paper's six-case comparison of both models, its figures and summary
-plots        figures (matplotlib, Agg backend), written atomically
-sweep        sweep files: a base scenario, ranges/choices/distributions over its keys, seeds;
-             grid, seeded random and Latin hypercube sampling, run keys (docs/sweeps.md)
-manifest     a sweep's features (1/3-octave levels, events) and its Parquet manifest
-cli          the ``rollnoise`` command line (ROS commands imported lazily)
-fileio       atomic file output and output-path checks
-validate     argument checks with one-line errors naming parameter, value and range
-data/        iso3095_2013_rail_roughness_limit.csv, the ISO 3095:2013 rail roughness limit
+Modules, by layer (bottom up; a module imports only from its own layer and those below,
+and the layer fed by chunks never imports the engine's driver: tests/test_structure.py)
+------------------------------------------------------------------------------------------
+The package is flat on purpose: every module is ``rollnoise_core.<name>``, one import path each,
+and the layers below are checked by a test rather than implied by folders (a module that is
+used by every layer, such as spectra or validate, would otherwise sit in an arbitrary one).
+
+base: signal processing and plumbing
+  validate     argument checks with one-line errors naming parameter, value and range
+  fileio       atomic_path(): every output file written whole or not at all; output-path checks
+  cache        disk cache of built tables and models (atomic, keyed by their parameters)
+  chunk        Chunk: a block of multichannel samples stamped with its first sample index
+  spectra      1/3-octave bands and levels, Welch PSDs (offline and running), H1, windows
+  vectfit      z-domain vector fitting: rational (pole-residue) models of sampled responses
+  kernels      numba kernels of the engines: the per-sample wheel/rail/contact loops
+  tablekernels numba kernels of the tables (Green's function rows) and the fixed sensors
+
+model: the physics of the components, and the frequency-domain model
+  damping      how a loss factor becomes a complex stiffness: hysteretic, viscous, causal fit
+  wheel        modal wheel (rigid mass and modes), stationary and rotating receptances
+  contact      elliptic Hertz contact: constant, linear stiffness, static compression, filter
+  track        Timoshenko rail on pads, sleepers and ballast: continuous, infinite periodic and
+               finite-Heckl receptances, decay rate, pinned-pinned frequency
+  train        Train: the wheelsets on the rail (offsets, wheels, loads) and its presets
+  roughness    1/3-octave roughness spectra, ISO 3095 limit, PSD conversions, streaming synthesis
+  defects      wheel flats, rail joints, corrugation, out-of-round wheels: trajectories, ground truth
+  sensors      trackside sensors and measurement chains (definitions; the chains' streaming block)
+  scenario     Scenario (one case: track, wheel, speed, load, roughness, train) and the presets
+  freqdomain   frequency-domain (TWINS-like) model: the paper's eqs. 3-5 and the extended model
+  decay        track decay rate by the EN 15461 procedure on the model's transfer receptances
+  radiation    radiation efficiencies of rail, sleeper and wheel
+  section2d    2-D boundary elements for a rigid cross-section (checks the rail radiation)
+
+engine: the streaming time-domain model
+  greens       moving-point Green's function table of the track (the table engine's rail)
+  railfit      the harmonic engine's rail: head table plus bay-harmonic pole filters, couplings
+  railengines  the Simulator's two rail back-ends (table and harmonic) and their loops
+  trackside    fixed trackside sensors: the rail's response at a fixed point to the moving forces
+  span         Span: what one Simulator.advance produces (chunk, streams, events, positions)
+  timedomain   Simulator: the streaming time-domain model; advance(n) is the one drive loop
+  warmup       compiles the kernels into numba's cache once (make setup), so that processes agree
+
+fed by chunks: acoustics and monitoring (they take chunks or spectra, never build a Simulator)
+  soundpower   sound power of rail, sleepers and wheel from band velocity spectra
+  passby       pass-by level L_pAeq,Tp (ISO 3095) at a trackside microphone
+  mictable     the virtual microphone's rail table (pressure per unit force, by position and lag)
+  microphone   virtual microphone: a streaming block, chunks of the rails in, pressure out; WAV
+  cnossos      CNOSSOS-EU rolling-noise emission, an independent absolute-level check
+  monitoring   the reference detector: wheel flats at a WILD site, corrugation from the axle box
+
+runs and tools: what composes the engine with the stages, and the data tools
+  runs         engine -> chunks -> radiation: far rail, microphone stream, pass-by, TD spectra
+  paper        the paper's six-case comparison of both models, its figures and summary
+  sweep        sweep files: a base scenario, ranges/choices/distributions over its keys, seeds;
+               grid, seeded random and Latin hypercube sampling, run keys (docs/sweeps.md)
+  manifest     a sweep's features (1/3-octave levels, events) and its Parquet manifest
+  scenario_file YAML scenario files (docs/scenarios.md)
+  plots        figures (matplotlib, Agg backend), written atomically
+  cli          the ``rollnoise`` command line (the ROS layer adds its commands)
+data/          iso3095_2013_rail_roughness_limit.csv, the ISO 3095:2013 rail roughness limit
 
 Conventions, stated once for the whole package (in full: docs/physics.md §1)
 -----------------------------------------------------------------------------

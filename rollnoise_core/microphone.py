@@ -70,6 +70,7 @@ import scipy.fft
 import scipy.signal
 
 from . import cache, soundpower, spectra, validate
+from ._moved import moved
 from .chunk import Chunk
 from .kernels import GROUP
 from .mictable import MicTableSpec, mic_table
@@ -86,6 +87,13 @@ WAV_RATES_HZ = (44100, 48000)
 WHEEL_FILTER_S = 0.08  # length of the wheel radiation filter [s] (resolves the 1/3 octaves above ~100 Hz)
 INTERP_HALF = 16  # windowed-sinc taps on each side for the retarded-time interpolation
 CHANNELS = (("pressure", "Pa"), ("pressure_rail", "Pa"), ("pressure_wheel", "Pa"))
+
+#: moved in 0.2 (old paths warn for one release): the runs that build simulators, the table
+__getattr__ = moved(
+    __name__,
+    {"MicrophoneStream": "runs", "Recording": "runs", "record_passby": "runs"}
+    | {n: "mictable" for n in ("rows_spectrum", "build_mic_table")},
+)
 
 
 @dataclass(frozen=True)

@@ -36,9 +36,13 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import decay, freqdomain, spectra, track, validate, wheel
+from ._moved import moved
 from .damping import modulus_factor
 from .radiation import Radiators
 from .scenario import Scenario
+
+#: moved in 0.2 (the old path warns for one release): the TD run composes a Simulator
+__getattr__ = moved(__name__, {"td_velocity_bands": "runs"})
 
 TWO_PI = 2.0 * np.pi
 W_REF = 1e-12  # reference sound power [W]

@@ -50,6 +50,7 @@ decayed); a new roughness stream (new sampling spacing) is cross-faded in over
 
 from __future__ import annotations
 
+import warnings
 from collections import namedtuple
 
 import numpy as np
@@ -623,6 +624,22 @@ class Simulator:
             span = self.advance(min(size, n_total - done))
             done += span.n_samples
             yield span
+
+    def step(self, n: int) -> Chunk:
+        """Deprecated (the old path for one release): ``advance(n).chunk``, leaving the stages'
+        output for :meth:`take_streams` and the events for :meth:`take_events` as before."""
+        warnings.warn("Simulator.step is deprecated; use Simulator.advance", DeprecationWarning, stacklevel=2)
+        return self._step(n)
+
+    def take_streams(self) -> dict[str, Chunk]:
+        """Deprecated with :meth:`step`: the streams since the last call (``Span.streams``)."""
+        warnings.warn("Simulator.take_streams is deprecated; use Simulator.advance", DeprecationWarning, 2)
+        return self._take_streams()
+
+    def take_events(self) -> list[GroundTruthEvent]:
+        """Deprecated with :meth:`step`: the events since the last call (``Span.events``)."""
+        warnings.warn("Simulator.take_events is deprecated; use Simulator.advance", DeprecationWarning, 2)
+        return self._take_events()
 
     def _step(self, n: int) -> Chunk:
         """The next ``n`` samples of the wheelset channels (the output stages keep theirs for

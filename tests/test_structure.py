@@ -14,6 +14,18 @@ ROS = ROOT / "rollnoise_ros"
 #: the modules that turn vibration into sound: fed with chunks or spectra
 ACOUSTICS = ("microphone", "mictable", "soundpower", "passby", "radiation", "section2d", "cnossos")
 MODULE_MAX, CLASS_MAX, NODE_CLASS_MAX = 700, 400, 300
+#: the core's layers, bottom up (the module map of rollnoise_core/__init__.py): a module imports
+#: only from its own layer and those below
+LAYERS = {
+    "base": "_moved validate fileio yamlio cache chunk spectra vectfit kernels tablekernels",
+    "model": "damping wheel contact track train roughness defects sensors scenario freqdomain decay "
+    "radiation section2d",
+    "engine": "greens railfit railengines trackside span timedomain warmup",
+    "fed by chunks": "soundpower passby mictable microphone cnossos monitoring",
+    "runs and tools": "runs paper sweep sweeprun runwriter manifest scenario_file plots cli",
+}
+#: the engine's driver: what the fed layer never imports
+DRIVER = {"timedomain", "railengines", "warmup"}
 
 
 def _sources(*dirs):
@@ -47,6 +59,41 @@ def test_the_core_never_imports_the_ros_layer():
         for p in _sources(CORE)
     }
     assert {k: v for k, v in bad.items() if v} == {}
+
+
+def _core_imports(path: Path) -> set[str]:
+    """The core modules ``path`` imports (rollnoise_core.<module>), typing-only imports left out."""
+    tree = ast.parse(path.read_text())
+    skip = {
+        id(n)
+        for node in ast.walk(tree)
+        if isinstance(node, ast.If) and getattr(node.test, "id", "") == "TYPE_CHECKING"
+        for n in ast.walk(node)
+    }
+    out = set()
+    for node in ast.walk(tree):
+        if id(node) in skip or not isinstance(node, ast.ImportFrom):
+            continue
+        mod = node.module or ""
+        if node.level == 1 or mod.startswith("rollnoise_core"):
+            rest = mod.removeprefix("rollnoise_core").lstrip(".") if node.level == 0 else mod
+            out |= {rest.split(".")[0]} if rest else {a.name for a in node.names}
+    return out
+
+
+def test_every_core_module_has_a_layer_and_imports_only_downward():
+    layer_of = {m: k for k, (_, names) in enumerate(LAYERS.items()) for m in names.split()}
+    modules = {p.stem for p in CORE.glob("*.py")} - {"__init__"}
+    assert modules - set(layer_of) == set(), "modules missing from the layer map"
+    up = {}
+    for m in sorted(modules):
+        deps = {d for d in _core_imports(CORE / f"{m}.py") if d in layer_of}
+        bad = sorted(d for d in deps if layer_of[d] > layer_of[m])
+        if m in LAYERS["fed by chunks"].split():
+            bad += sorted(deps & DRIVER)
+        if bad:
+            up[m] = bad
+    assert up == {}
 
 
 def test_the_acoustics_are_fed_and_never_build_a_simulator():
@@ -110,3 +157,30 @@ def test_front_door_is_lazy_and_complete():
         "True",
         "AttributeError module 'rollnoise_core' has no attribute 'Nonexistent'",
     ]
+
+
+def test_old_paths_warn_and_still_work():
+    """Moved names and the old stepping API work for one release, with a DeprecationWarning."""
+    import numpy as np
+
+    from rollnoise_core import microphone, mictable, runs, soundpower
+    from rollnoise_core.scenario import case
+    from rollnoise_core.timedomain import Simulator
+
+    for mod, name, new in (
+        (microphone, "MicrophoneStream", runs),
+        (microphone, "record_passby", runs),
+        (microphone, "rows_spectrum", mictable),
+        (soundpower, "td_velocity_bands", runs),
+    ):
+        with pytest.warns(DeprecationWarning, match=f"{name} moved to {new.__name__}.{name}"):
+            assert getattr(mod, name) is getattr(new, name)
+    with pytest.raises(AttributeError, match="has no attribute 'nothing'"):
+        microphone.nothing  # noqa: B018
+    opts = {"fs_hz": 12800.0, "f_max_hz": 2500.0, "ir_length_s": 0.02, "ramp_s": 0.05, "seed": 3}
+    old, new_ = Simulator(case("stiff-300"), **opts), Simulator(case("stiff-300"), **opts)
+    with pytest.warns(DeprecationWarning, match="Simulator.step is deprecated"):
+        a = old.step(700)
+    with pytest.warns(DeprecationWarning, match="take_events is deprecated"):
+        assert old.take_events() == []
+    assert np.array_equal(a.data, new_.advance(700).chunk.data)
