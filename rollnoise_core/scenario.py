@@ -38,7 +38,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from . import contact, validate
+from . import contact, options, validate
 from .damping import Damping
 from .defects import DEFECT_CLASSES
 from .roughness import RoughnessSpectrum, combine, iso3095_limit
@@ -89,9 +89,9 @@ class Scenario:
     def __post_init__(self):
         validate.positive("speed_mps", self.speed_mps, "m/s")
         validate.in_range("speed_mps", self.speed_mps, 0.0, 150.0, "m/s", lo_open=True)
-        validate.in_range("preload_n", self.preload_n, 1e3, 5e5, "N")
+        options.check("preload_n", self.preload_n)
         validate.positive("crown_radius_m", self.crown_radius_m, "m")
-        validate.in_range("roughness_offset_db", self.roughness_offset_db, -60.0, 40.0, "dB")
+        options.check("roughness_offset_db", self.roughness_offset_db)
         validate.choice("contact_filter", self.contact_filter, contact.FILTERS)
         validate.choice("kinematics", self.kinematics, KINEMATICS)
         if self.train is not None and not isinstance(self.train, Train):
@@ -204,7 +204,7 @@ def paper_case(pad: str, speed_kmh: float) -> Scenario:
     """The paper's case ``pad`` in {'soft', 'stiff'} at ``speed_kmh`` (any speed > 0 is
     accepted; the paper uses 200, 300, 400 km/h)."""
     validate.choice("pad", pad, tuple(PADS_NPM))
-    v = validate.in_range("speed_kmh", speed_kmh, 0.0, 540.0, "km/h", lo_open=True)
+    v = options.check("speed_kmh", speed_kmh)
     track = Track(pad=Pad(PADS_NPM[pad]), spacing_m=PAPER_SPACING_M)
     return Scenario(name=f"{pad}-{v:g}", track=track, speed_mps=v / 3.6)
 
@@ -233,10 +233,9 @@ def from_parameters(
     s = case(case_name) if base is None else base
     changes = {}
     if speed_kmh is not None:
-        changes["speed_mps"] = (
-            validate.in_range("speed_kmh", speed_kmh, 0.0, 540.0, "km/h", lo_open=True) / 3.6
-        )
+        changes["speed_mps"] = options.check("speed_kmh", speed_kmh) / 3.6
     if pad_stiffness_npm is not None:
+        options.check("pad_stiffness_npm", pad_stiffness_npm, "pad stiffness_npm")
         changes["track"] = s.track.replace(pad=replace(s.track.pad, stiffness_npm=pad_stiffness_npm))
     if roughness_offset_db is not None:
         changes["roughness_offset_db"] = roughness_offset_db

@@ -55,7 +55,7 @@ from collections import namedtuple
 
 import numpy as np
 
-from . import cache, kernels, spectra, validate
+from . import cache, kernels, options, spectra, validate
 from . import wheel as wheel_mod
 from .chunk import Chunk
 from .defects import DefectInput, GroundTruthEvent
@@ -132,18 +132,18 @@ class Simulator:
     ):
         if not isinstance(scenario, Scenario):
             raise ValueError(f"scenario = {type(scenario).__name__}: must be a rollnoise_core.Scenario")
-        self.fs = validate.in_range("fs_hz", fs_hz, 4000.0, 409600.0, "Hz")
-        f_max = validate.in_range("f_max_hz", f_max_hz, 100.0, 100000.0, "Hz")
+        self.fs = options.check("fs_hz", fs_hz)
+        f_max = options.check("f_max_hz", f_max_hz)
         if f_max > ROUGHNESS_TAPER[0] * self.fs:
             raise ValueError(
                 f"fs_hz = {self.fs:g}: too low for the band up to f_max_hz = {f_max:g} Hz; "
                 f"must be >= {f_max / ROUGHNESS_TAPER[0]:g} Hz"
             )
-        self.seed = validate.integer("seed", seed, 0, 2**63 - 1)
+        self.seed = options.check("seed", seed)
         ir = validate.in_range("ir_length_s", ir_length_s, 0.002, 2.0, "s")
         self.n_lags = max(16, int(round(ir * self.fs)))
         self.n_bins = validate.integer("n_bins", n_bins, 1, 1024)
-        self.ramp_n = int(round(validate.in_range("ramp_s", ramp_s, 0.0, 60.0, "s") * self.fs))
+        self.ramp_n = int(round(options.check("ramp_s", ramp_s) * self.fs))
         self.contact_model = validate.choice("contact_model", contact_model, CONTACT_MODELS)
         self.support = validate.choice("support", support, SUPPORTS)
         self.engine = validate.choice("engine", engine, ENGINES)

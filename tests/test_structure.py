@@ -18,7 +18,7 @@ MODULE_MAX, CLASS_MAX, NODE_CLASS_MAX = 700, 400, 300
 #: only from its own layer and those below
 LAYERS = {
     "base": "_moved validate fileio yamlio cache chunk spectra vectfit kernels tablekernels",
-    "model": "damping wheel contact track train roughness defects sensors scenario freqdomain decay "
+    "model": "options damping wheel contact track train roughness defects sensors scenario freqdomain decay "
     "radiation section2d",
     "engine": "greens railfit railengines trackside span timedomain warmup",
     "fed by chunks": "soundpower passby mictable microphone cnossos monitoring",
