@@ -24,6 +24,7 @@ import scipy.signal
 
 from . import validate
 from .chunk import Chunk
+from .stages import Stage
 
 WHEELSET_QUANTITIES = (  # (quantity, unit) of every wheelset's engine channels
     ("contact_force", "N"),
@@ -127,15 +128,18 @@ class Measurement:
         validate.integer(f"measurement {self.name} seed", self.seed, 0, 2**63 - 1)
 
 
-class MeasurementChain:
-    """Runs a :class:`Measurement` on a stream at ``fs_in_hz``: ``push(first_index, x, unit)``
-    takes the next samples of the ideal channel (1-D, in order) and returns a Chunk of the
-    measured samples completed, at ``fs_hz``, stamped with their index on that rate (sample j
-    at t = j / fs_hz, the same instant as ideal sample j fs_in / fs_hz: the filter's delay is
-    compensated, so the output trails the input by half the filter)."""
+class MeasurementChain(Stage):
+    """Runs a :class:`Measurement` on a stream at ``fs_in_hz``, a :class:`~rollnoise_core.stages.Stage`:
+    ``push(chunk)`` takes the next samples of a chunk holding the ideal channel (its quantity,
+    the last part of ``spec.channel``, in order) and returns the measured samples completed (a
+    list of at most one Chunk with the one channel ``spec.name`` in the input's unit, at
+    ``fs_hz``), stamped with their index on that rate (sample j at t = j / fs_hz, the same instant
+    as ideal sample j fs_in / fs_hz: the filter's delay is compensated, so the output trails the
+    input by half the filter)."""
 
     def __init__(self, spec: Measurement, fs_in_hz: float):
         self.spec = spec
+        self.quantity = spec.channel.rpartition("/")[2]
         self.fs_in = fs_in_hz
         self.fs = spec.fs_hz or fs_in_hz
         ratio = Fraction(self.fs / fs_in_hz).limit_denominator(1000)
@@ -163,7 +167,14 @@ class MeasurementChain:
         self._next = 0  # next output index
         self.clipped = 0
 
-    def push(self, first_index: int, x: np.ndarray, unit: str) -> Chunk:
+    def push(self, chunk: Chunk) -> list[Chunk]:
+        out = self._run(chunk.first_sample_index, chunk[self.quantity])
+        unit = chunk.units[chunk.names.index(self.quantity)]
+        return [Chunk(out[0], self.fs, (self.spec.name,), (unit,), out[1][None, :])] if out[1].size else []
+
+    def _run(self, first_index: int, x: np.ndarray) -> tuple[int, np.ndarray]:
+        """The measured samples that ``x`` (input samples from ``first_index``) completes:
+        (index of the first, samples)."""
         x = np.asarray(x, float)
         if not self._started:  # the history before the first sample repeats it
             pad = 0 if self.poly is None else self.poly.shape[1]
@@ -193,8 +204,7 @@ class MeasurementChain:
         drop = min(self._x.size, max(0, needed - self._x0))
         self._x = self._x[drop:]
         self._x0 += drop
-        y = self._finish(j, y)
-        return Chunk(int(j[0]) if j.size else self._next, self.fs, (self.spec.name,), (unit,), y[None, :])
+        return (int(j[0]) if j.size else self._next), self._finish(j, y)
 
     def _finish(self, j: np.ndarray, y: np.ndarray) -> np.ndarray:
         s = self.spec

@@ -375,9 +375,8 @@ class Simulator:
         for m in self.scenario.measurements:
             head, _, quantity = m.channel.rpartition("/")
             if head == prefix:
-                unit = chunk.units[chunk.names.index(quantity)]
-                out = self._chains[m.name].push(chunk.first_sample_index, chunk[quantity], unit)
-                self._pend(f"measured/{m.name}", out)
+                for out in self._chains[m.name].push(chunk):
+                    self._pend(f"measured/{m.name}", out)
 
     def track_positions(self, index: int) -> np.ndarray:
         """Track position [m] of every wheelset's contact at output sample ``index``: the

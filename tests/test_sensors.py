@@ -5,15 +5,32 @@ import pytest
 
 import rollnoise_core as rc
 from rollnoise_core import train
+from rollnoise_core.chunk import Chunk
 from rollnoise_core.sensors import Measurement, MeasurementChain, TracksideSensor
+from rollnoise_core.stages import Chain
+
+
+def _chunk(chain, first, x):
+    """The input chunk of ``chain``'s channel: samples x from index ``first``, in m/s^2."""
+    return Chunk(first, chain.fs_in, (chain.quantity,), ("m/s^2",), np.asarray(x, float)[None, :])
+
+
+def _push(chain, first, x):
+    """The one output chunk of a push that completes samples."""
+    (out,) = chain.push(_chunk(chain, first, x))
+    return out
 
 
 def _run(chain, x, sizes):
-    out, i, k = [], 0, 0
+    """Feed x cut into chunks of the given sizes (in turn), through the stage protocol's
+    generator form (``process``); returns the first output index and the output samples."""
+    head = chain.stages[0] if isinstance(chain, Chain) else chain
+    cuts, i, k = [], 0, 0
     while i < x.size:
         n = sizes[k % len(sizes)]
-        out.append(chain.push(i, x[i : i + n], "m/s^2"))
+        cuts.append(_chunk(head, i, x[i : i + n]))
         i, k = i + n, k + 1
+    out = list(chain.process(cuts))
     return out[0].first_sample_index, np.concatenate([c.data[0] for c in out])
 
 
@@ -43,22 +60,38 @@ def test_resampling_keeps_the_pass_band_and_the_instants_and_removes_what_would_
         assert np.abs(error).max() < 1e-3
 
 
+def test_chained_stages_equal_the_stages_fed_by_hand_whatever_the_chunking():
+    """``a | b`` (a 12.8 -> 10 kHz chain, then 8-bit quantisation of its output) gives, bit for
+    bit, what b gives when fed a's output, for any cut of the input."""
+    x = np.sin(2 * np.pi * 700 * np.arange(40000) / 12800.0)
+    a_spec = Measurement("rail_acceleration", "trackside/s/rail_acceleration", fs_hz=10000.0)  # its output
+    b_spec = Measurement("q", "trackside/s/rail_acceleration", full_scale=2.0, bits=8)  # is b's input
+    by_hand = MeasurementChain(b_spec, 10000.0).process(MeasurementChain(a_spec, 12800.0).process([
+        _chunk(MeasurementChain(a_spec, 12800.0), 0, x)
+    ]))  # fmt: skip
+    want = np.concatenate([c.data[0] for c in by_hand])
+    chain = MeasurementChain(a_spec, 12800.0) | MeasurementChain(b_spec, 10000.0)
+    first, got = _run(chain, x, [999, 4096, 13])
+    assert first == 0 and got.size > 30000 and np.array_equal(got, want[: got.size])
+    assert np.unique(got).size <= 256
+
+
 def test_noise_clipping_and_quantisation():
     """White noise of the given one-sided density (rms density sqrt(fs/2) within 3 %, flat:
     the two halves of the band within 10 %), reproducible per seed and different between
     seeds; clipping at full scale (counted); quantisation to 2^bits levels of +-full scale."""
     spec = Measurement("m", "wheelset_0/axlebox_acceleration", noise_density=2e-3, seed=3)
-    y = MeasurementChain(spec, 25600.0).push(0, np.zeros(2**18), "m/s^2").data[0]
+    y = _push(MeasurementChain(spec, 25600.0), 0, np.zeros(2**18)).data[0]
     assert abs(y.std() / (2e-3 * np.sqrt(12800)) - 1) < 0.03
     p = np.abs(np.fft.rfft(y)) ** 2
     lo, hi = p[1 : p.size // 2].mean(), p[p.size // 2 :].mean()
     assert abs(lo / hi - 1) < 0.1
-    again = MeasurementChain(spec, 25600.0).push(0, np.zeros(2**18), "m/s^2").data[0]
+    again = _push(MeasurementChain(spec, 25600.0), 0, np.zeros(2**18)).data[0]
     other = MeasurementChain(Measurement("m", spec.channel, noise_density=2e-3, seed=4), 25600.0)
-    assert np.array_equal(y, again) and not np.allclose(y, other.push(0, np.zeros(2**18), "m/s^2").data[0])
+    assert np.array_equal(y, again) and not np.allclose(y, _push(other, 0, np.zeros(2**18)).data[0])
     clip = MeasurementChain(Measurement("c", spec.channel, full_scale=1.0, bits=8), 25600.0)
     x = 1.5 * np.sin(np.linspace(0, 20 * np.pi, 10000))
-    q = clip.push(0, x, "m/s^2").data[0]
+    q = _push(clip, 0, x).data[0]
     lsb = 2.0 / 256
     assert q.max() <= 1.0 and q.min() >= -1.0 and clip.clipped == int(np.sum(np.abs(x) > 1.0))
     assert np.allclose(q / lsb, np.round(q / lsb)) and np.unique(q).size <= 256
