@@ -10,7 +10,6 @@ import signal
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 from fuzz_cases import (
@@ -173,6 +172,7 @@ def role_sub(state_path: str) -> int:
     for seconds in a table build, and a subscriber that does not run falls behind and drops):
     wheelset 0's rail acceleration chunks and the latched scenario; its state goes to
     ``state_path`` every 0.5 s."""
+    from rollnoise_core import fileio
     from rollnoise_ros import rosenv
 
     rosenv.prepare("fuzz_sub")
@@ -217,9 +217,7 @@ def role_sub(state_path: str) -> int:
         signal.signal(sig, lambda *a: stop.append(1))
 
     def save():
-        tmp = state_path + ".tmp"
-        Path(tmp).write_text(json.dumps(st))
-        os.replace(tmp, state_path)
+        fileio.write_atomic(state_path, json.dumps(st))
 
     next_save = 0.0
     while not stop:

@@ -23,6 +23,8 @@ from pathlib import Path
 
 import numpy as np
 
+from . import fileio
+
 
 def cache_dir() -> Path:
     return Path(os.environ.get("ROLLNOISE_CACHE", Path.home() / ".cache" / "rollnoise"))
@@ -73,10 +75,8 @@ def load_or_build(
             raise RuntimeError(f"{kind} {k}: the build gave non-finite or inconsistent values (not cached)")
         if path is not None:
             try:
-                tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-                with open(tmp, "wb") as fh:
+                with fileio.atomic_path(path) as tmp, open(tmp, "wb") as fh:
                     np.savez(fh, **arrays)
-                os.replace(tmp, path)
             except OSError:
                 pass  # a read-only cache is not an error
     return arrays, CacheInfo(k, False, time.perf_counter() - t0, path)

@@ -195,11 +195,12 @@ class NpzStreamWriter:
                 for i, (k, v) in enumerate(self.extra.items()):
                     files.append((Path(self.tmp.name) / f"extra{i}.npy", k))
                     np.save(files[-1][0], np.asarray(v))
-                part = self.path.with_name(f".{self.path.name}.part")
-                with zipfile.ZipFile(part, "w", zipfile.ZIP_STORED, allowZip64=True) as z:
+                with (
+                    atomic_path(self.path) as part,
+                    zipfile.ZipFile(part, "w", zipfile.ZIP_STORED, allowZip64=True) as z,
+                ):
                     for file, key in files:  # a key may hold '/' (wheelset_0/contact_force)
                         z.write(file, f"{key}.npy")
-                os.replace(part, self.path)
         finally:
             del self.maps
             self.tmp.cleanup()

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import matplotlib
@@ -12,7 +11,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from . import spectra  # noqa: E402
-from .fileio import _temp_file  # noqa: E402
+from .fileio import atomic_path  # noqa: E402
 
 LEVEL_LABELS = {
     "force": "contact force [dB re 1 N]",
@@ -25,15 +24,9 @@ LEVEL_LABELS = {
 
 def save_figure(fig, path) -> Path:
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = _temp_file(path)
-    os.close(fd)
     try:
-        fig.savefig(tmp, dpi=110, format=(path.suffix or ".png").lstrip("."))
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+        with atomic_path(path) as tmp:
+            fig.savefig(tmp, dpi=110, format=(path.suffix or ".png").lstrip("."))
     finally:
         plt.close(fig)
     return path
