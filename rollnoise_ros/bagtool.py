@@ -20,7 +20,8 @@ from __future__ import annotations
 import argparse
 import sys
 
-from rollnoise_ros.bag import BagError, open_bag, recover, scan_mcap
+from rollnoise_ros.bag import BagError, open_bag, recover
+from rollnoise_ros.bag.info import check_intact, summary_lines
 
 PROG = "rollnoise-bag"
 
@@ -32,25 +33,10 @@ class _Parser(argparse.ArgumentParser):
 
 def _info(args) -> int:
     r = open_bag(args.bag)
-    dur = (r.end_ns - r.start_ns) / 1e9 if r.message_count else 0.0
-    print(f"bag:       {r.path}")
-    print(f"files:     {', '.join(str(f) for f in r.mcap_files)}")
-    print(f"messages:  {r.message_count}")
-    print(f"duration:  {dur:.3f} s")
-    print(f"start:     {r.start_ns} ns")
-    for t in sorted(r.topics.values(), key=lambda t: t.name):
-        q = t.offered_qos_profiles[0] if t.offered_qos_profiles else {}
-        qs = f"{q.get('reliability', '?')}/{q.get('durability', '?')}" if q else "no QoS"
-        print(f"topic:     {t.name}  [{t.type}]  {t.message_count} msgs  {qs}")
-    sys.stdout.flush()
-    for f in r.mcap_files:
-        d = scan_mcap(f)
-        if not d.ok:
-            raise BagError(
-                f"bag is damaged: {f}: {d.describe(r.start_ns or None)}; "
-                f"recover the intact part with: {PROG} recover {r.path if r.path.is_dir() else f.parent}"
-            )
-    print(f"checked:   every chunk's CRC ({sum(1 for _ in r.mcap_files)} file(s)): no damage")
+    print("\n".join(summary_lines(r)))
+    sys.stdout.flush()  # what the index says stays on stdout if the scan finds damage
+    n = check_intact(r)
+    print(f"checked:   every chunk's CRC ({n} file(s)): no damage")
     return 0
 
 
@@ -84,7 +70,7 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     try:
         return args.func(args)
-    except BagError as exc:
+    except BagError as exc:  # every refusal of the bag code, each one line naming the path
         print(f"{PROG}: error: {exc}", file=sys.stderr)
         return 2
 

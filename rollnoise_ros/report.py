@@ -35,7 +35,7 @@ def summarize(out: Path, sim: dict, spec: dict, rec: dict, wall_s: float, png, d
               detector: dict | None = None) -> dict:  # fmt: skip
     """The run's summary from the nodes' summaries (``detector``: the detector node's, if it
     ran) and the bag ``out``; writes the figure ``png`` if the spectra node had complete Welch
-    segments."""
+    segments. A bag that cannot be read raises its BagError (rollnoise_ros.bag.errors)."""
     from rollnoise_ros.bag import open_bag
 
     reader = open_bag(out)

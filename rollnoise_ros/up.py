@@ -358,7 +358,7 @@ def exit_text(rc: int | None) -> str:
 
 def failure_line(name: str, rc: int | None, child: Child, out: Path, rcs: dict) -> str:
     """One line: which node died, how, and what to do about the bag."""
-    from rollnoise_ros.bag import BagError, open_bag
+    from rollnoise_ros.bag import BagDamaged, BagError, BagMetadataError, open_bag
 
     text = f"{name} {exit_text(rc)}"
     err = child.last_error()
@@ -372,8 +372,10 @@ def failure_line(name: str, rc: int | None, child: Child, out: Path, rcs: dict) 
         )
     try:
         n = open_bag(out).message_count
-    except BagError:
+    except (BagDamaged, BagMetadataError):  # what recover repairs
         return f"{text}; the bag {out} is not readable: try: rollnoise-bag recover {bag}"
+    except BagError as exc:  # recover cannot help (a listed file missing, unreadable)
+        return f"{text}; the bag {out} is not readable: {exc}"
     if name == "simulator":
         return (
             f"{text}; the stream ended there and the other nodes were stopped; the bag {out} is complete "
@@ -552,7 +554,16 @@ def cmd_up(a) -> int:
     docs = [
         json.loads(f.read_text()) if f.is_file() else {} for f in (sim_json, spec_json, rec_json, det_json)
     ]
-    summary = report.summarize(out, *docs[:3], wall, png, rosenv.discovery_description(), detector=docs[3])
+    from rollnoise_ros.bag import BagError
+
+    try:
+        summary = report.summarize(
+            out, *docs[:3], wall, png, rosenv.discovery_description(), detector=docs[3]
+        )
+    except BagError as exc:  # every node exited cleanly, yet the bag cannot be read
+        print(f"rollnoise: error: the run finished but its bag cannot be read: {exc}", file=sys.stderr)
+        shutil.rmtree(work, ignore_errors=True)
+        return 1
     shutil.rmtree(work, ignore_errors=True)
     print(report.format_summary(summary, PROG), file=text, flush=True)
     if a.json:

@@ -27,7 +27,7 @@ so stdout carries only the JSON) and :meth:`RollnoiseNode.write_summary` writes
 * runs the environment guard (:mod:`rollnoise_ros.rosenv`) before importing rclpy;
 * ``-h``/``--help`` prints the node's parameters (name, default, range, description);
 * other non-ROS arguments are rejected (nodes take ROS parameters: ``--ros-args -p name:=value``);
-* bad parameters or unusable input (:class:`UsageError`, ParamError, BagError) give one line
+* bad parameters or unusable input (:class:`UsageError`, ParamError, any BagError) give one line
   ``<prog>: error: ...`` on stderr and exit code 2, no traceback; so do malformed ``--ros-args``
   (``-p name`` without ``:=value``, a missing ``--params-file``, ``-r foo``, ...;
   :func:`parse_ros_args` turns rcl's parse error, and what rcl logged while parsing, into one

@@ -151,7 +151,7 @@ class Recorder(RollnoiseNode):
             out,
             chunk_size=self.p["chunk_size"],
             custom_data={
-                "recorder": "rollnoise_ros.record",
+                "recorder": "rollnoise_ros.nodes.record",
                 "log_time": "receive time (system clock, ns); publish_time = source timestamp",
             },
         )

@@ -10,7 +10,13 @@ import ros_helpers as H
 import yaml
 
 from rollnoise_ros.bag import (
+    BagDamaged,
     BagError,
+    BagExists,
+    BagMetadataError,
+    BagNotFound,
+    BagTruncated,
+    BagUnsupported,
     BagWriter,
     message_definition,
     open_bag,
@@ -417,3 +423,111 @@ def test_bagtool_cli(tmp_path):
         text=True,
     )
     assert r.returncode == 0 and "messages:  6" in r.stdout
+
+
+# ------------------------------------------------------------------------ typed errors
+
+
+def one_line(exc: BaseException, path: Path) -> str:
+    """The error's text, checked to be one line that names ``path`` (also its ``path``)."""
+    text = str(exc)
+    assert "\n" not in text and str(path) in text, text
+    assert exc.path == path, (exc.path, path)
+    return text
+
+
+def test_missing_bag_is_bag_not_found(tmp_path):
+    missing = tmp_path / "nope"
+    with pytest.raises(BagNotFound) as e:
+        open_bag(missing)
+    assert one_line(e.value, missing) == f"bag path does not exist: {missing}"
+    with pytest.raises(BagNotFound) as e:
+        recover(missing)
+    one_line(e.value, missing)
+    with pytest.raises(BagNotFound) as e:
+        verify(missing)
+    one_line(e.value, missing)
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    with pytest.raises(BagNotFound) as e:
+        open_bag(empty)
+    one_line(e.value, empty)
+    with pytest.raises(BagNotFound) as e:  # nothing to recover
+        recover(empty)
+    one_line(e.value, empty)
+    lost = tmp_path / "lost"
+    write_bag(lost, n=2)
+    f = mcap_file(lost)
+    f.unlink()
+    with pytest.raises(BagNotFound) as e:  # the file metadata.yaml lists
+        open_bag(lost)
+    one_line(e.value, f)
+
+
+@pytest.mark.parametrize("text", ["rosbag2_bagfile_information: [\n", "just: some yaml\n"])
+def test_broken_metadata_yaml_is_bag_metadata_error_and_recover_rebuilds_it(tmp_path, text):
+    bag = tmp_path / "m"
+    write_bag(bag, n=6)
+    meta = bag / "metadata.yaml"
+    meta.write_text(text)
+    with pytest.raises(BagMetadataError) as e:
+        open_bag(bag)
+    assert f"rebuild it with: rollnoise-bag recover {bag}" in one_line(e.value, meta)
+    res = recover(bag)  # the error recover repairs: caught by its type
+    assert res.already_complete and res.metadata_rebuilt
+    assert open_bag(bag).message_count == 6
+    assert sorted(x.name for x in bag.iterdir()) == ["m_0.mcap", "metadata.yaml"]  # no temporary left
+
+
+def test_recover_refuses_an_unsupported_storage_by_type(tmp_path):
+    """metadata.yaml of another storage: not a broken metadata.yaml to rebuild, but a bag that
+    recover does not handle (before the typed errors this was told apart by its text)."""
+    bag = tmp_path / "sq"
+    write_bag(bag, n=2)
+    meta = bag / "metadata.yaml"
+    meta.write_text(
+        "rosbag2_bagfile_information:\n  version: 5\n  storage_identifier: sqlite3\n"
+        "  relative_file_paths: [sq_0.db3]\n"
+    )
+    before = meta.read_bytes()
+    for fn in (open_bag, recover):
+        with pytest.raises(BagUnsupported) as e:
+            fn(bag)
+        assert "storage 'sqlite3'" in one_line(e.value, bag)
+    assert meta.read_bytes() == before
+
+
+def test_truncated_mcap_is_bag_truncated_and_recover_keeps_the_complete_chunks(tmp_path):
+    bag = tmp_path / "t"
+    write_bag(bag, n=40, chunk_size=8192)
+    ends = chunk_ends(bag)
+    f = mcap_file(bag)
+    f.write_bytes(f.read_bytes()[: ends[3][0] + 50])
+    (bag / "metadata.yaml").unlink()  # as a SIGKILL leaves it
+    with pytest.raises(BagTruncated) as e:
+        open_bag(bag)
+    assert isinstance(e.value, BagDamaged)  # the damage that recover repairs
+    assert f"rollnoise-bag recover {bag}" in one_line(e.value, f)
+    res = recover(bag)
+    assert res.message_count == ends[3][1] and 0 < res.dropped_bytes <= 50 and not res.already_complete
+    assert sorted(x.name for x in bag.iterdir()) == ["metadata.yaml", "t_0.mcap", "t_0.mcap.orig"]
+    assert [m.data for m in open_bag(bag).messages()] == [payload(i) for i in range(ends[3][1])]
+    f.write_bytes(b"")
+    (bag / "metadata.yaml").unlink()
+    with pytest.raises(BagTruncated) as e:  # empty: nothing to recover
+        recover(bag)
+    one_line(e.value, f)
+
+
+def test_writer_refusals_and_errors_pickle(tmp_path):
+    import pickle
+
+    bag = tmp_path / "w"
+    write_bag(bag, n=1)
+    with pytest.raises(BagExists) as e:
+        BagWriter(bag)
+    one_line(e.value, bag)
+    again = pickle.loads(pickle.dumps(e.value))  # e.g. from a worker process
+    assert type(again) is BagExists and str(again) == str(e.value) and again.path == bag
+    for cls in (BagNotFound, BagUnsupported, BagMetadataError, BagDamaged, BagTruncated, BagExists):
+        assert issubclass(cls, BagError)
