@@ -25,7 +25,7 @@ TF_DIR      := ros_vendor/tf2_msgs
 TF_BUILD    := build/cmake-tf2_msgs
 TF_STAMP    := $(VENV)/.rollnoise-tf2-msgs
 
-.PHONY: run test test-fast lint boundscheck bench setup clean interfaces fd paper figures
+.PHONY: run test test-fast validate lint boundscheck bench setup clean interfaces fd paper figures
 
 # The virtual sensor: simulator + spectra + record (ROS 2, discovery kept on this
 # machine unless ROS_AUTOMATIC_DISCOVERY_RANGE is set), summary, bag and PNG in bags/.
@@ -53,12 +53,16 @@ figures: $(STAMP)
 # processes, the sweep cluster, real-time pacing: pyproject.toml's markers).
 # --dist loadfile keeps a module's tests on one worker (they share its module-level runs).
 test: lint boundscheck
-	$(VENV)/bin/pytest -q -n 2 --dist loadfile -m "not serial" tests
-	$(VENV)/bin/pytest -q -m serial tests
+	$(VENV)/bin/pytest -q -n 2 --dist loadfile -m "not serial and not validate" tests
+	$(VENV)/bin/pytest -q -m "serial and not validate" tests
+
+# the physics checks that need long runs (pyproject.toml's `validate` marker; README, Validation)
+validate: $(STAMP)
+	$(VENV)/bin/pytest -q -n 2 --dist loadfile -m validate tests
 
 # the core alone (no ROS, nothing slow), in parallel: a quick check while developing
 test-fast: $(STAMP)
-	$(VENV)/bin/pytest -q -n 2 -m "not ros and not slow and not serial" tests
+	$(VENV)/bin/pytest -q -n 2 -m "not ros and not slow and not serial and not validate" tests
 
 boundscheck: $(STAMP)
 	NUMBA_BOUNDSCHECK=1 NUMBA_CACHE_DIR=$(abspath build/numba-boundscheck) $(VENV)/bin/pytest -q -m kernels tests

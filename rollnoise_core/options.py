@@ -132,7 +132,7 @@ OPTIONS: dict[str, Option] = {
         ),
         Option("ramp_s", float, 0.5, "start-up ramp of roughness and preloads", "s", 0.0, 60.0),
         Option("chunk_size", int, 1024, "samples per chunk", "samples", 16, 65536),
-        Option("duration_s", float, 10.0, "simulated time", "s", 0.0, 86400.0),
+        Option("duration_s", float, 10.0, "simulated time to stream; 0 = until stopped", "s", 0.0, 1e7),
     )
 }
 

@@ -55,9 +55,9 @@ import time
 from datetime import datetime, timezone
 from pathlib import Path
 
-from rollnoise_core import fileio, scenario_file, train, validate
+from rollnoise_core import fileio, options, scenario_file, train, validate
 from rollnoise_core.monitoring import monitored_channels
-from rollnoise_core.scenario import CASE_NAMES, from_parameters
+from rollnoise_core.scenario import from_parameters
 from rollnoise_ros import report, rosenv
 from rollnoise_ros import topics as T
 from rollnoise_ros.pacing import PACINGS
@@ -71,36 +71,12 @@ def add_parser(sub) -> None:
     sp = sub.add_parser(
         "up", help="run simulator + spectra + record (ROS 2), print a summary, plot the spectra"
     )
-    sp.add_argument(
-        "--case",
-        default=None,
-        help=f"paper case <soft|stiff>-<km/h>, e.g. {', '.join(CASE_NAMES)} (default stiff-300)",
-    )
-    sp.add_argument(
-        "--speed-kmh",
-        type=float,
-        default=None,
-        dest="speed_kmh",
-        help="train speed [km/h] (default: the case's)",
-    )
-    sp.add_argument(
-        "--pad-stiffness",
-        type=float,
-        default=None,
-        dest="pad_stiffness",
-        help="rail pad stiffness [N/m] (default: the case's)",
-    )
-    sp.add_argument(
-        "--roughness-offset-db",
-        type=float,
-        default=None,
-        dest="roughness_offset_db",
-        help="rail roughness relative to the ISO 3095 limit [dB] (default -10, or the scenario file's)",
-    )
-    sp.add_argument(
-        "--train",
-        default=None,
-        help=f"wheelsets on the rail, one of {', '.join(train.PRESETS)} (default wheelset)",
+    options.add_arguments(
+        sp,
+        ["case", "speed_kmh", "pad_stiffness_npm", "roughness_offset_db", "train"],
+        aliases={"pad_stiffness_npm": ["--pad-stiffness"]},
+        case=None,
+        train=None,
     )
     sp.add_argument(
         "--scenario",
@@ -108,12 +84,8 @@ def add_parser(sub) -> None:
         default=None,
         help="YAML scenario file (train, trackside sensors, measurements) instead of --case and --train",
     )
-    sp.add_argument("--seed", type=int, default=0, help="roughness seed (default 0)")
-    sp.add_argument(
-        "--duration",
-        type=float,
-        default=10.0,
-        help="simulated seconds to stream; 0 = until Ctrl-C (default 10)",
+    options.add_arguments(
+        sp, ["seed", "duration_s", "fs_hz", "chunk_size"], aliases={"duration_s": ["--duration"]}
     )
     sp.add_argument(
         "--out", default=None, help="bag directory to create (default bags/rollnoise_<UTC date_time>)"
@@ -130,12 +102,6 @@ def add_parser(sub) -> None:
         default=1.0,
         dest="rate_factor",
         help="speed-up for --pacing factor (default 1)",
-    )
-    sp.add_argument(
-        "--fs-hz", type=float, default=25600.0, dest="fs_hz", help="sampling rate [Hz] (default 25600)"
-    )
-    sp.add_argument(
-        "--chunk-size", type=int, default=1024, dest="chunk_size", help="samples per chunk (default 1024)"
     )
     sp.add_argument("--nperseg", type=int, default=4096, help="Welch segment length (default 4096)")
     sp.add_argument(
@@ -198,26 +164,18 @@ def add_parser(sub) -> None:
 # ---------------------------------------------------------------------------------- checks
 def check_args(a) -> None:
     """Validate everything before any process starts (ValueError with one line)."""
-    validate.integer("--chunk-size", a.chunk_size, 16, 65536)
-    validate.in_range("--fs-hz", a.fs_hz, 4000.0, 409600.0, "Hz")
+    for name in ("chunk_size", "fs_hz", "seed", "duration_s", "speed_kmh", "pad_stiffness_npm"):
+        options.check(name, getattr(a, name))
+    for name in ("case", "train", "roughness_offset_db"):
+        options.check(name, getattr(a, name))  # None: not given
     if a.scenario is not None:
         for opt, value in (("--case", a.case), ("--train", a.train)):
             if value is not None:
                 raise ValueError(f"{opt} = {value!r}: cannot be combined with --scenario (the file says it)")
     a.case = "stiff-300" if a.case is None and a.scenario is None else a.case
     a.train = "wheelset" if a.train is None and a.scenario is None else a.train
-    if a.train is not None:
-        validate.choice("--train", a.train, train.PRESETS)
-    validate.in_range("--duration", a.duration, 0.0, 1e9, "s")
     validate.in_range("--rate-factor", a.rate_factor, 0.01, 1000.0)
-    validate.integer("--seed", a.seed, 0, 2**63 - 1)
     validate.integer("--nperseg", a.nperseg, 16, 1 << 22)
-    if a.speed_kmh is not None:
-        validate.in_range("--speed-kmh", a.speed_kmh, 0.0, 540.0, "km/h", lo_open=True)
-    if a.pad_stiffness is not None:
-        validate.positive("--pad-stiffness", a.pad_stiffness, "N/m")
-        if a.pad_stiffness > 1e11:  # the simulator node's range
-            raise ValueError(f"--pad-stiffness = {a.pad_stiffness:g}: must be <= 1e+11 N/m")
     a.scenario_obj = run_scenario(a)
     out = Path(a.out)
     if out.exists() and (not out.is_dir() or any(out.iterdir())):
@@ -244,12 +202,12 @@ def run_scenario(a):
     the case's with --train; the runtime options on top, as the simulator node applies them."""
     if a.scenario is None:
         a.roughness_offset_db = -10.0 if a.roughness_offset_db is None else a.roughness_offset_db
-        s = from_parameters(a.case, a.speed_kmh, a.pad_stiffness, a.roughness_offset_db)
+        s = from_parameters(a.case, a.speed_kmh, a.pad_stiffness_npm, a.roughness_offset_db)
         if a.train == "wheelset":
             return s
         return s.replace(train=train.preset(a.train, wheel=s.wheel, preload_n=s.preload_n))
     base = scenario_file.load(a.scenario)
-    return from_parameters("", a.speed_kmh, a.pad_stiffness, a.roughness_offset_db, base=base)
+    return from_parameters("", a.speed_kmh, a.pad_stiffness_npm, a.roughness_offset_db, base=base)
 
 
 def spectra_channels(text: str, scenario, channels=None) -> list[str]:
@@ -492,7 +450,7 @@ def cmd_up(a) -> int:
             "chunk_size": a.chunk_size,
             "pacing": a.pacing,
             "rate_factor": _f(a.rate_factor),
-            "duration_s": _f(a.duration),
+            "duration_s": _f(a.duration_s),
             # record on every chunk topic, spectra and detector on their channels
             "wait_for_subscribers": 1,
             "wait_for_subscriptions": len(chunk_topics) + len(a.spectra_channels) + len(detector_channels),
@@ -503,13 +461,13 @@ def cmd_up(a) -> int:
             sim_params |= {"microphone": True, "microphone_x_m": _f(a.microphone)}
         if a.speed_kmh is not None:
             sim_params["speed_kmh"] = _f(a.speed_kmh)
-        if a.pad_stiffness is not None:
-            sim_params["pad_stiffness_npm"] = _f(a.pad_stiffness)
+        if a.pad_stiffness_npm is not None:
+            sim_params["pad_stiffness_npm"] = _f(a.pad_stiffness_npm)
         children["simulator"] = Child("simulator", _node("simulator", sim_params), a.verbose, text)
         print(
             f"{PROG}: {a.scenario_obj.name} ({len(a.scenario_obj.wheelsets)} wheelset(s), "
             f"{len(a.scenario_obj.sensors)} trackside sensor(s)), "
-            + (f"{a.duration:g} s simulated" if a.duration else "until Ctrl-C"),
+            + (f"{a.duration_s:g} s simulated" if a.duration_s else "until Ctrl-C"),
             f"(pacing {a.pacing}) -> {out}",
             file=text,
             flush=True,

@@ -197,13 +197,14 @@ def one_line_error(r, prefix="rollnoise: error: "):
 @pytest.mark.parametrize(
     "args,needle",
     [
-        (["--case", "foo"], "case = 'foo': must be <soft|stiff>-<speed km/h>"),
-        (["--speed-kmh", "0"], "--speed-kmh = 0: must be in (0, 540] km/h"),
-        (["--speed-kmh", "-5"], "--speed-kmh = -5: must be in (0, 540] km/h"),
-        (["--chunk-size", "0"], "--chunk-size = 0: must be an integer in [16, 65536]"),
+        # the options spec's one-line errors (rollnoise_core.options), the same on every surface
+        (["--case", "foo"], "case = 'foo': must be one of 'soft-200', 'soft-300'"),
+        (["--speed-kmh", "0"], "speed_kmh = 0: must be in (0, 540] km/h"),
+        (["--speed-kmh", "-5"], "speed_kmh = -5: must be in (0, 540] km/h"),
+        (["--chunk-size", "0"], "chunk_size = 0: must be an integer in [16, 65536]"),
         (["--pacing", "warp"], "argument --pacing: invalid choice: 'warp' (choose from"),
-        (["--duration", "-1"], "--duration = -1: must be in [0, 1e+09] s"),
-        (["--pad-stiffness=-1e8"], "--pad-stiffness = -1e+08: must be > 0 N/m"),
+        (["--duration", "-1"], "duration_s = -1: must be in [0, 1e+07] s"),
+        (["--pad-stiffness=-1e8"], "pad_stiffness_npm = -1e+08: must be in [1000, 1e+11] N/m"),
     ],
 )
 def test_up_bad_arguments(args, needle, tmp_path):
