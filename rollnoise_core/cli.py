@@ -14,9 +14,12 @@ from pathlib import Path
 
 import numpy as np
 
-from . import CASE_NAMES, case, fileio, freqdomain, plots, scenario_file, spectra, track, validate
+from . import CASE_NAMES, case, fileio, freqdomain, options, plots, scenario_file, spectra, track, validate
 from .damping import MODELS, Damping
 from .scenario import from_parameters
+
+#: the spelling of the sample-rate flag before the options spec (kept as an alias)
+FS_ALIAS = {"fs_hz": ["--fs"]}
 
 
 class UsageError(Exception):
@@ -255,8 +258,8 @@ def cmd_simulate(args):
     _check_outputs(args, files=("out",), directories=())
     sim = Simulator(
         s,
-        fs_hz=args.fs,
-        seed=validate.integer("--seed", args.seed, 0, 2**63 - 1),
+        fs_hz=args.fs_hz,
+        seed=options.check("seed", args.seed),
         progress=Progress("rail table"),
     )
     n_total = int(round(seconds * sim.fs))
@@ -302,9 +305,7 @@ def cmd_paper(args):
     seconds = validate.in_range("--seconds", args.seconds, 1.0, 3600.0, "s")
     _check_outputs(args, files=())
     names = list(CASE_NAMES) if args.cases == "all" else [case(n).name for n in args.cases.split(",")]
-    results = paper.run(
-        names, seconds, args.fs, validate.integer("--seed", args.seed, 0, 2**63 - 1), Progress("TD runs")
-    )
+    results = paper.run(names, seconds, args.fs_hz, options.check("seed", args.seed), Progress("TD runs"))
     doc = paper.write(results, args.out)
     print(f"wrote figures and summary.json to {args.out}/")
     print("rail TD - FD [dB]  at 1250 Hz | max 1000-1600 Hz | mean |diff| 100-2000 Hz | 2500-5000 Hz")
@@ -332,7 +333,7 @@ def cmd_passby(args):
     if args.plot and Path(args.plot).suffix.lower() not in (".png", ".svg", ".pdf"):
         raise ValueError(f"--plot = {args.plot!r}: must end in .png, .svg or .pdf")
     td_seconds = validate.in_range("--td-seconds", args.td_seconds, 1.0, 3600.0, "s")
-    seed = validate.integer("--seed", args.seed, 0, 2**63 - 1)
+    seed = options.check("seed", args.seed)
     _check_outputs(args, directories=())
     s = _scenario(args, args.case)
     trn = train_mod.preset(args.train, wheel=s.wheel, preload_n=s.preload_n)
@@ -345,9 +346,12 @@ def cmd_passby(args):
         routes["fd"] = (bands, model)
     if args.route in ("td", "both"):
         bands = runs.td_velocity_bands(
-            s, centres, td_seconds, args.fs, seed, progress=Progress(f"TD run, {td_seconds:g} s")
+            s, centres, td_seconds, args.fs_hz, seed, progress=Progress(f"TD run, {td_seconds:g} s")
         )
-        routes["td"] = (bands, f"TD ({td_seconds:g} s, {args.fs:g} Hz, seed {seed}; one wheelset's spectra)")
+        routes["td"] = (
+            bands,
+            f"TD ({td_seconds:g} s, {args.fs_hz:g} Hz, seed {seed}; one wheelset's spectra)",
+        )
     docs, results = {}, {}
     for name, (bands, model) in routes.items():
         power = soundpower.sound_power(bands, s, decay_support=args.decay_support, leff_method=args.leff)
@@ -456,8 +460,8 @@ def cmd_auralise(args):
         s,
         pos,
         seconds,
-        fs_hz=args.fs,
-        seed=validate.integer("--seed", args.seed, 0, 2**63 - 2),
+        fs_hz=args.fs_hz,
+        seed=validate.integer("seed", args.seed, 0, 2**63 - 2),  # the far rail takes seed + 1
         rails=validate.integer("--rails", args.rails, 1, 2),
         window_m=args.window,
         f_max_hz=args.f_max,
@@ -599,19 +603,16 @@ def add_commands(sub) -> None:
     sp.add_argument("--scenario", help="scenario file (YAML: train, track, sensors; docs/scenarios.md)")
     sp.add_argument("--seconds", type=float, default=10.0, help="simulated duration [s]")
     sp.add_argument("--out", required=True, help="output .npz (one array per channel + metadata)")
-    sp.add_argument("--fs", type=float, default=25600.0, help="sample rate [Hz]")
-    sp.add_argument("--seed", type=int, default=0, help="roughness seed")
+    options.add_arguments(sp, ["fs_hz", "seed", "roughness_offset_db"], aliases=FS_ALIAS)
     sp.add_argument("--chunk", type=int, default=25600, help="samples per step")
     sp.add_argument("--damping", choices=MODELS, help="damping model (default: causal)")
-    sp.add_argument("--roughness-offset-db", type=float, dest="roughness_offset_db")
     sp.set_defaults(func=cmd_simulate)
 
     sp = sub.add_parser("paper", help="the paper's six cases in both models: figures + summary.json")
     sp.add_argument("--out", required=True, help="output directory")
     sp.add_argument("--seconds", type=float, default=20.0, help="simulated seconds per case after the ramp")
     sp.add_argument("--cases", default="all", help="comma-separated case names or 'all'")
-    sp.add_argument("--fs", type=float, default=25600.0, help="sample rate [Hz]")
-    sp.add_argument("--seed", type=int, default=0)
+    options.add_arguments(sp, ["fs_hz", "seed"], aliases=FS_ALIAS)
     sp.set_defaults(func=cmd_paper)
 
     sp = sub.add_parser("passby", help="pass-by level L_pAeq,Tp of a train (FD prediction and/or TD spectra)")
@@ -637,8 +638,7 @@ def add_commands(sub) -> None:
     sp.add_argument(
         "--td-seconds", type=float, default=20.0, dest="td_seconds", help="TD run after the ramp [s]"
     )
-    sp.add_argument("--fs", type=float, default=25600.0, help="TD sample rate [Hz]")
-    sp.add_argument("--seed", type=int, default=0, help="TD roughness seed")
+    options.add_arguments(sp, ["fs_hz", "seed"], aliases=FS_ALIAS)
     sp.set_defaults(func=cmd_passby)
 
     sp = sub.add_parser("sweep", help="parameter sweep on dask.distributed: a bag per run + Parquet manifest")
@@ -677,7 +677,7 @@ def add_commands(sub) -> None:
     sp.add_argument(
         "--window", type=float, default=30.0, help="radiating rail on each side of the microphone [m]"
     )
-    sp.add_argument("--fs", type=float, default=25600.0, help="simulator sample rate [Hz]")
+    options.add_arguments(sp, ["fs_hz"], aliases=FS_ALIAS)
     sp.add_argument(
         "--f-max",
         type=float,
@@ -685,7 +685,7 @@ def add_commands(sub) -> None:
         dest="f_max",
         help="top of the band [Hz]; <= fs/5 halves the rate",
     )
-    sp.add_argument("--seed", type=int, default=0, help="roughness seed of the near rail")
+    options.add_arguments(sp, ["seed"])  # of the near rail; the far rail's is seed + 1
     sp.add_argument("--damping", choices=MODELS, help="damping model (default: causal)")
     sp.add_argument("--roughness-offset-db", type=float, dest="roughness_offset_db")
     sp.add_argument("--json", help="write levels as JSON ('-': stdout)")
