@@ -70,11 +70,11 @@ $(PY):
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
 
-# Third-party dependencies (incl. the ROS wheels and the interface build set).
+# Third-party dependencies (incl. dask and pyarrow for sweeps, the ROS wheels and the interface build set).
 # Installing `.` here also pulls the project's own dependencies; the project
 # itself is (re)installed by $(STAMP) below.
 $(DEPS_STAMP): pyproject.toml | $(PY)
-	$(PY) -m pip install -q '.[test,ros,ros-build]'
+	$(PY) -m pip install -q '.[test,sweep,ros,ros-build]'
 	touch $@
 
 # rosidl build of the message package into the venv prefix (docs/ROS.md, "A. PyPI virtual environment", step 2).

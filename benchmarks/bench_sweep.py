@@ -1,9 +1,9 @@
 """Benchmark of ``rollnoise sweep`` (prints figures; no pass/fail).
 
 Runs of 10 s (simulated) of examples/wheelset.yaml (one wheelset, soft-300, a midspan rail
-accelerometer) at 25.6 kHz, each writing its bag and its features, through the sweep's
-code path (rollnoise_ros.sweep.run_sweep) on a LocalCluster of worker processes bound to
-127.0.0.1:
+accelerometer) at 25.6 kHz, each writing its bag (without ROS 2: its .npz; ``--writer``) and
+its features, through the sweep's code path (rollnoise_core.sweeprun.run_sweep) on a
+LocalCluster of worker processes bound to 127.0.0.1:
 
 1. throughput: runs per hour with 1 and with 2 worker processes (target: >= 1.8x with 2 on
    this 2-core machine), each on a cluster started and warmed (numba kernels loaded, table
@@ -11,11 +11,13 @@ code path (rollnoise_ros.sweep.run_sweep) on a LocalCluster of worker processes 
    cluster start-up is printed on its own. Repeated ``--repeats`` times, interleaved;
 2. overhead per task: the same run executed directly in this process (run_task, no dask)
    against the wall time per run of the 1-worker sweep (target: <= 5 % of a 10 s run); and,
-   for reference, what the bag and the level features cost on top of the bare simulation.
+   for reference, what the run's output and the level features cost on top of the bare
+   simulation (Simulator.spans alone).
 
 The machine is shared: compare the ratios of one invocation. Every process gets a temporary
 ROLLNOISE_CACHE; no ROS node is started.
 Usage: .venv/bin/python benchmarks/bench_sweep.py [--runs 24] [--repeats 2] [--seconds 10]
+       [--writer auto|bag|npz]      (quick check: --runs 2 --repeats 1 --seconds 1)
 """
 
 from __future__ import annotations
@@ -45,16 +47,30 @@ def make_sweep(n_runs: int, seconds: float, tag: str):
     return sweep_mod.parse(doc, f"bench-{tag}")
 
 
-def timed_sweep(sweep, out: Path, scheduler: str) -> tuple[float, float, float]:
+def run_writer(choice: str):
+    """The run writer of ``--writer``: auto = the bag writer if ROS 2 imports, else .npz."""
+    from rollnoise_core.runwriter import NpzRunWriter
+
+    if choice == "npz":
+        return NpzRunWriter()
+    from rollnoise_ros import sweep_bag
+
+    writer = sweep_bag.available()
+    if writer is None and choice == "bag":
+        raise SystemExit("bench_sweep: --writer bag: ROS 2 is not installed")
+    return writer or NpzRunWriter()
+
+
+def timed_sweep(sweep, out: Path, scheduler: str, writer) -> tuple[float, float, float]:
     """Wall time of the sweep, and the mean and the median wall time of its run tasks inside
     the workers (the manifest's wall_time_s)."""
     import pyarrow.parquet as pq
 
-    from rollnoise_ros import sweep as runner
+    from rollnoise_core import sweeprun as runner
 
     t = time.perf_counter()
     with open(os.devnull, "w") as quiet:
-        res = runner.run_sweep(sweep, out, scheduler=scheduler, stream=quiet)
+        res = runner.run_sweep(sweep, out, scheduler=scheduler, stream=quiet, writer=writer)
     wall = time.perf_counter() - t
     assert res["ok"] == len(sweep.runs), res
     tasks = pq.read_table(out / "manifest.parquet", columns=["wall_time_s"]).column(0).to_pylist()
@@ -66,14 +82,17 @@ def main():
     ap.add_argument("--runs", type=int, default=24, help="runs per measured sweep")
     ap.add_argument("--repeats", type=int, default=2)
     ap.add_argument("--seconds", type=float, default=10.0, help="simulated seconds per run")
+    ap.add_argument("--writer", choices=("auto", "bag", "npz"), default="auto", help="what a run writes")
     a = ap.parse_args()
     logging.getLogger("distributed").setLevel(logging.ERROR)  # the clusters' start/stop chatter
     work = Path(tempfile.mkdtemp(prefix="rollnoise-bench-sweep-"))
     os.environ["ROLLNOISE_CACHE"] = str(work / "cache")
     os.environ.setdefault("NUMBA_NUM_THREADS", "1")
+    from rollnoise_core import sweeprun as runner
     from rollnoise_core.sweep import prepare_key
-    from rollnoise_ros import sweep as runner
 
+    writer = run_writer(a.writer)
+    print(f"runs written as {writer.description}")
     try:
         probe = make_sweep(1, a.seconds, "probe")
         spec, o = probe.runs[0], probe.options
@@ -87,7 +106,7 @@ def main():
 
         def direct_run(tag) -> float:
             t = time.perf_counter()
-            rec = runner.run_task(spec, o, str(work / f"direct-{tag}"), None, None)
+            rec = runner.run_task(spec, o, str(work / f"direct-{tag}"), None, None, writer)
             assert rec["status"] == "ok", rec
             shutil.rmtree(work / f"direct-{tag}")
             return time.perf_counter() - t
@@ -97,15 +116,14 @@ def main():
         for _ in range(3):
             t = time.perf_counter()
             sim = Simulator(spec.scenario, fs_hz=o.fs_hz, seed=0, ramp_s=o.ramp_s, f_max_hz=o.f_max_hz)
-            done = 0
-            while done < o.n_samples:
-                done += sim.step(min(o.chunk_size, o.n_samples - done)).n_samples
-                sim.take_streams()
+            for _ in sim.spans(o.n_samples, o.chunk_size):
+                pass
             bare.append(time.perf_counter() - t)
         t_direct, t_bare = min(direct), min(bare)
         print(
-            f"one {a.seconds:g} s run in this process: {t_direct:.3f} s with bag and features "
-            f"(bare simulation {t_bare:.3f} s; bag + features {100 * (t_direct / t_bare - 1):.0f} % on top)"
+            f"one {a.seconds:g} s run in this process: {t_direct:.3f} s with {writer.kind} and features "
+            f"(bare simulation {t_bare:.3f} s; {writer.kind} + features "
+            f"{100 * (t_direct / t_bare - 1):.0f} % on top)"
         )
 
         # 1. throughput on warmed clusters, interleaved (and direct runs between them: the
@@ -121,12 +139,14 @@ def main():
                 f"LocalCluster of {n} worker process(es) on 127.0.0.1 started in "
                 f"{time.perf_counter() - t:.2f} s"
             )
-            timed_sweep(make_sweep(2 * n, 0.6, f"warm{n}"), work / f"warm{n}", cluster.scheduler_address)
+            timed_sweep(
+                make_sweep(2 * n, 0.6, f"warm{n}"), work / f"warm{n}", cluster.scheduler_address, writer
+            )
         for rep in range(a.repeats):
             for n in (1, 2):
                 sw = make_sweep(a.runs, a.seconds, f"{n}w{rep}")
                 wall, task, task_median = timed_sweep(
-                    sw, work / f"sweep-{n}w-{rep}", clusters[n][1].scheduler_address
+                    sw, work / f"sweep-{n}w-{rep}", clusters[n][1].scheduler_address, writer
                 )
                 rates[n].append(a.runs / wall * 3600.0)
                 rate = rates[n][-1]

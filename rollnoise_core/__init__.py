@@ -37,9 +37,13 @@ paper        the paper's six-case comparison of both models, its figures and sum
 plots        figures (matplotlib, Agg backend), written atomically
 sweep        sweep files: a base scenario, ranges/choices/distributions over its keys, seeds;
              grid, seeded random and Latin hypercube sampling, run keys (docs/sweeps.md)
-manifest     a sweep's features (1/3-octave levels, events) and its Parquet manifest
+sweeprun     ``rollnoise sweep``: the driver on dask.distributed (plan, execute, progress, lock,
+             manifest) and its tasks, each run through Simulator.spans into a run writer
+runwriter    the run-writer interface of a sweep's runs and its ROS-free writer (.npz per run)
+manifest     a sweep's features (1/3-octave levels, events), content hashes, Parquet manifest
 cli          the ``rollnoise`` command line (ROS commands imported lazily)
 fileio       atomic file output and output-path checks
+yamlio       the YAML 1.2 loader of scenario and sweep files, with one-line errors
 validate     argument checks with one-line errors naming parameter, value and range
 data/        iso3095_2013_rail_roughness_limit.csv, the ISO 3095:2013 rail roughness limit
 

@@ -534,14 +534,13 @@ def _finite_or_none(obj):
 
 
 def cmd_sweep(args):
-    """Parameter sweep on dask.distributed (rollnoise_ros.sweep: the runs write bags)."""
-    try:
-        from rollnoise_ros.sweep import cmd_sweep as run
-    except ImportError as exc:
-        raise ValueError(
-            f"sweep: needs the ROS part and dask ({exc}); install it with `make setup`"
-        ) from None
-    return run(args)
+    """Parameter sweep on dask.distributed (sweeprun). The runs are written by the run writer
+    that the command line injects as the ``run_writer`` default of this command (a function
+    returning a writer, or None: the ``rollnoise`` command of the ROS layer gives its bag
+    writer when ROS 2 is installed); without one as .npz files (runwriter.NpzRunWriter)."""
+    from . import sweeprun
+
+    return sweeprun.cmd_sweep(args, getattr(args, "run_writer", None))
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -645,7 +644,9 @@ def add_commands(sub) -> None:
     sp.add_argument("--seed", type=int, default=0, help="TD roughness seed")
     sp.set_defaults(func=cmd_passby)
 
-    sp = sub.add_parser("sweep", help="parameter sweep on dask.distributed: a bag per run + Parquet manifest")
+    sp = sub.add_parser(
+        "sweep", help="parameter sweep on dask.distributed: a bag or .npz per run + Parquet manifest"
+    )
     sp.add_argument("sweep", help="sweep file (YAML: base scenario, parameters, seeds; docs/sweeps.md)")
     sp.add_argument("--out", required=True, help="output directory (runs/, manifest.parquet)")
     sp.add_argument("--workers", type=int, help="worker processes of the local cluster (default: cores)")
@@ -654,7 +655,8 @@ def add_commands(sub) -> None:
     sp.add_argument(
         "--retry-failed", action="store_true", dest="retry_failed", help="run the failed runs again"
     )
-    sp.set_defaults(func=cmd_sweep)
+    # run_writer: a function giving the runs' writer (or None); the ROS command line injects its bag writer
+    sp.set_defaults(func=cmd_sweep, run_writer=None)
     sp = sub.add_parser("auralise", help="virtual microphone: a train passing, as a WAV file and levels")
     sp.add_argument("--case", help="paper case, e.g. stiff-300 (default)")
     sp.add_argument("--scenario", help="scenario file (YAML) with its train")

@@ -2,7 +2,8 @@
 
 * :class:`BandLevels`: 1/3-octave band levels (spectra.py references) of a run's channels
   after the start-up ramp, from running Welch PSDs, chunk by chunk (bounded memory);
-* :func:`bag_digest`: SHA-256 content hash of a bag directory;
+* :func:`run_digest`: SHA-256 content hash of a run's output (its directory without the run
+  record; for a bag the same as :func:`bag_digest`);
 * :func:`ground_truth` and :func:`detections`: the hook that fills the event columns (empty
   lists until a scenario has defects and a detector is wired in);
 * :func:`write_manifest`: one row per run, written atomically with pyarrow.
@@ -43,7 +44,10 @@ EVENT_FIELDS = (
     ("score", "float64"),
     ("details_json", "string"),
 )
-RECORD_FILE = "rollnoise-run.json"  # a run's outputs, inside its bag directory (not hashed)
+RECORD_FILE = "rollnoise-run.json"  # a run's outputs, inside its run directory (not hashed)
+#: The run writers' kinds (runwriter.py) whose columns every manifest has: ``<kind>`` (the
+#: output's path relative to the sweep directory), ``<kind>_sha256`` and ``<kind>_bytes``.
+OUTPUT_KINDS = ("bag", "npz")
 STATUSES = ("ok", "failed", "pending")
 _QUANTITY_OF_UNIT = {"N": "force", "m": "displacement", "m/s": "velocity", "m/s^2": "acceleration"}
 _MIN_BINS = 3  # PSD bins a band must span to get a level
@@ -166,7 +170,20 @@ def bag_digest(bag_dir) -> tuple[str, int]:
     """``("sha256:<hex>", bytes)`` over the bag's metadata.yaml and its .mcap files (names
     and contents, in name order); other files (the run record) are not part of it."""
     d = Path(bag_dir)
-    files = sorted(p for p in d.iterdir() if p.name == "metadata.yaml" or p.suffix == ".mcap")
+    return _digest(sorted(p for p in d.iterdir() if p.name == "metadata.yaml" or p.suffix == ".mcap"))
+
+
+def run_digest(run_dir) -> tuple[str, int]:
+    """``("sha256:<hex>", bytes)`` over every file of a run directory but the run record (and
+    hidden files), names and contents in name order: what a run writer wrote. For a bag
+    directory it is :func:`bag_digest`."""
+    d = Path(run_dir)
+    return _digest(
+        sorted(p for p in d.iterdir() if p.name != RECORD_FILE and not p.name.startswith(".") and p.is_file())
+    )
+
+
+def _digest(files) -> tuple[str, int]:
     h, total = hashlib.sha256(), 0
     for p in files:
         h.update(p.name.encode() + b"\0")
@@ -214,7 +231,7 @@ def base_row(spec: RunSpec, sweep: Sweep) -> dict:
     return row
 
 
-def _schema_fields():
+def _schema_fields(rows):
     import pyarrow as pa
 
     event = pa.struct([(n, getattr(pa, t)()) for n, t in EVENT_FIELDS])
@@ -237,10 +254,11 @@ def _schema_fields():
         ("duration_s", pa.float64()),
         ("scenario_json", pa.string()),
     ]
-    outputs = [
-        ("bag", pa.string()),
-        ("bag_sha256", pa.string()),
-        ("bag_bytes", pa.int64()),
+    kinds = list(OUTPUT_KINDS) + sorted({r["output"] for r in rows if r.get("output")} - set(OUTPUT_KINDS))
+    outputs = [("output", pa.string())]
+    for kind in kinds:
+        outputs += [(kind, pa.string()), (f"{kind}_sha256", pa.string()), (f"{kind}_bytes", pa.int64())]
+    outputs += [
         ("wall_time_s", pa.float64()),
         ("samples", pa.int64()),
         ("lost_contact_samples", pa.int64()),
@@ -267,7 +285,7 @@ def write_manifest(path, rows: list[dict], sweep: Sweep) -> Path:
     import pyarrow as pa
     import pyarrow.parquet as pq
 
-    head, scenario, outputs, events = _schema_fields()
+    head, scenario, outputs, events = _schema_fields(rows)
 
     def typed(fields):
         return [(name, pa.array([r.get(name) for r in rows], typ)) for name, typ in fields]

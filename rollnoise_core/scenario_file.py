@@ -33,13 +33,10 @@ A bad key or value gets one line naming the file, the key and what is allowed.
 from __future__ import annotations
 
 import dataclasses
-import re
 from pathlib import Path
 
-import yaml
-
 from . import train as train_mod
-from . import validate
+from . import validate, yamlio
 from .defects import DEFECT_CLASSES
 from .scenario import CASE_NAMES, Scenario, from_parameters
 from .sensors import Measurement, TracksideSensor
@@ -59,20 +56,6 @@ TOP_KEYS = (
 WHEELSET_KEYS = ("offset_m", "preload_n")
 SENSOR_KEYS = ("name", "x_m", "shear_gauges_m")
 MEASUREMENT_KEYS = ("name", "channel", "fs_hz", "noise_density", "full_scale", "bits", "seed")
-
-
-class _Loader(yaml.SafeLoader):
-    """YAML 1.1 reads ``3.0e8`` (no sign in the exponent) as a string; numbers are read as YAML
-    1.2 and JSON do."""
-
-
-_Loader.add_implicit_resolver(
-    "tag:yaml.org,2002:float",
-    re.compile(
-        r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)(?:[eE][-+]?[0-9]+)?$|^[-+]?\.(?:inf|Inf|INF)$|^\.(?:nan|NaN|NAN)$"
-    ),
-    list("-+0123456789."),
-)
 
 
 class ScenarioFileError(ValueError):
@@ -102,19 +85,9 @@ def load(path) -> Scenario:
 
 def read_mapping(path) -> dict:
     """The raw mapping of a scenario file (not yet checked; {} for an empty file), with the
-    one-line errors of :func:`load` for a file that cannot be read or is not YAML."""
-    p = Path(path)
-    try:
-        text = p.read_text()
-    except OSError as e:
-        raise ScenarioFileError(f"scenario file {str(p)!r}: cannot be read ({e.strerror or e})") from None
-    try:
-        data = yaml.load(text, Loader=_Loader)
-    except yaml.YAMLError as e:
-        mark = getattr(e, "problem_mark", None)
-        where = f" at line {mark.line + 1}" if mark is not None else ""
-        raise ScenarioFileError(f"scenario file {str(p)!r}: not valid YAML{where}") from None
-    return data if data is not None else {}
+    one-line errors of :func:`load` for a file that cannot be read or is not YAML (read with
+    the package's YAML 1.2 loader, yamlio.load_yaml: ``1e9`` is a number)."""
+    return yamlio.load_yaml(path, "scenario file", ScenarioFileError)
 
 
 def parse(data, source: str = "scenario", default_name: str = "custom") -> Scenario:

@@ -15,7 +15,7 @@ A sweep file is a YAML mapping:
     fs_hz: 25600.0               # sample rate [Hz]
     ramp_s: 0.5                  # start-up ramp [s]; levels are taken after it
     f_max_hz: 5000.0             # top of the valid band [Hz]
-    chunk_size: 1024             # samples per bag message
+    chunk_size: 1024             # samples per span (a bag message per channel)
     bands_hz: [50, 5000]         # nominal 1/3-octave bands of the level features [Hz]
     level_channels: ["wheelset_*/rail_acceleration", "trackside/*"]   # fnmatch patterns
     parameters:                  # key paths into the base scenario's mapping
@@ -44,9 +44,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-import yaml
 
-from . import scenario_file, validate
+from . import scenario_file, validate, yamlio
 from .scenario import Scenario
 
 SAMPLINGS = ("grid", "random", "lhs")
@@ -223,17 +222,11 @@ def _options_dict(o: RunOptions) -> dict:
 
 
 def load(path) -> Sweep:
-    """Parse and check a sweep file and build every run (module docstring)."""
+    """Parse and check a sweep file and build every run (module docstring). Read with the
+    YAML 1.2 loader of scenario files (yamlio.load_yaml: ``1e9`` is a number)."""
     p = Path(path)
-    try:
-        data = yaml.safe_load(p.read_text())
-    except OSError as e:
-        raise SweepFileError(f"sweep file {str(p)!r}: cannot be read ({e.strerror or e})") from None
-    except yaml.YAMLError as e:
-        mark = getattr(e, "problem_mark", None)
-        where = f" at line {mark.line + 1}" if mark is not None else ""
-        raise SweepFileError(f"sweep file {str(p)!r}: not valid YAML{where}") from None
-    return parse(data if data is not None else {}, str(p), base_dir=p.parent, default_name=p.stem)
+    data = yamlio.load_yaml(p, "sweep file", SweepFileError)
+    return parse(data, str(p), base_dir=p.parent, default_name=p.stem)
 
 
 def parse(data, source: str = "sweep", base_dir=".", default_name: str = "sweep") -> Sweep:

@@ -6,8 +6,10 @@
                                  one node, exactly as `ros2 run rollnoise_ros <node> ...`
 
 ROS is imported only by the ROS commands, so the core's commands work without it. A ROS
-command without ROS prints one line and exits with 2. Bad arguments: one line
-``rollnoise: error: ...``, exit code 2, no traceback.
+command without ROS prints one line and exits with 2. ``rollnoise sweep`` is the core's
+(rollnoise_core.sweeprun) with this layer's bag writer injected (rollnoise_ros.sweep_bag): a
+run is a bag when ROS 2 is installed, else an .npz file (the command says so on stderr).
+Bad arguments: one line ``rollnoise: error: ...``, exit code 2, no traceback.
 """
 
 from __future__ import annotations
@@ -17,7 +19,7 @@ import importlib
 import sys
 
 from rollnoise_core import cli as core_cli
-from rollnoise_ros import rosenv, up
+from rollnoise_ros import rosenv, sweep_bag, up
 
 NODES = {
     "simulator": "stream the time-domain model (ROS node; --ros-args -p NAME:=VALUE, --help lists them)",
@@ -39,6 +41,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     core_cli.add_commands(sub)
+    sub.choices["sweep"].set_defaults(run_writer=sweep_bag.available)  # the runs as bags (with ROS 2)
     up.add_parser(sub)
     for name, text in NODES.items():
         # only for `rollnoise --help`; main() hands the arguments to the node unparsed

@@ -1,7 +1,9 @@
 """Sweeps (docs/sweeps.md): the sweep file and its sampling, and runs on a LocalCluster of
 worker processes on 127.0.0.1 in which a worker is killed mid-run (deterministically: the
 fault hook kills the worker of one run the first time it is half-way), resumption, and runs
-that fail with their one-line errors."""
+that fail with their one-line errors. The bag test needs ROS 2 (marked ``ros``, skipped
+without it); the rest runs without ROS (the runs as .npz files), the cluster tests with the
+``sweep`` extra (dask, pyarrow)."""
 
 from __future__ import annotations
 
@@ -160,6 +162,11 @@ def test_cli_bad_sweep_file_exit_2_one_line_before_any_work(tmp_path, capsys):
 # ------------------------------------------------------------------------- on a cluster
 
 
+def _needs_ros():
+    for module in ("rclpy", "rollnoise_interfaces", "mcap", "rosbags"):
+        pytest.importorskip(module, reason="ROS 2 is not installed (docs/ROS.md)")
+
+
 def _decode(bag_dir, topic):
     from rclpy.serialization import deserialize_message
 
@@ -193,12 +200,15 @@ def _fresh_run(scenario, seed: int, n: int) -> dict:
     return pickle.loads(done.stdout)
 
 
+@pytest.mark.ros
 def test_six_runs_with_a_worker_killed_mid_run_then_nothing_to_do(tmp_path, monkeypatch):
     pytest.importorskip("distributed")
     pq = pytest.importorskip("pyarrow.parquet")
+    _needs_ros()
     from rollnoise_core import manifest
-    from rollnoise_ros import sweep as runner
+    from rollnoise_core import sweeprun as runner
     from rollnoise_ros.bag import verify
+    from rollnoise_ros.sweep_bag import BagRunWriter
 
     s = _sweep(
         tmp_path,
@@ -212,7 +222,7 @@ def test_six_runs_with_a_worker_killed_mid_run_then_nothing_to_do(tmp_path, monk
     assert len(s.runs) == 6
     out, marker = tmp_path / "out", tmp_path / "killed-once"
     monkeypatch.setenv(runner.FAULT_ENV, f"run-000002:{marker}")
-    res = runner.run_sweep(s, out, workers=2)
+    res = runner.run_sweep(s, out, workers=2, writer=BagRunWriter())
     assert marker.exists()  # the worker of run-000002 reached the hook and killed itself
     assert (res["ok"], res["failed"], res["pending"], res["ran"]) == (6, 0, 0, 6)
     assert sorted(p.name for p in (out / "runs").iterdir()) == [r.run_id for r in s.runs]
@@ -255,7 +265,7 @@ def test_six_runs_with_a_worker_killed_mid_run_then_nothing_to_do(tmp_path, monk
     # a second invocation does no work: no cluster, the same bags and the same manifest
     stamps = {p: p.stat().st_mtime_ns for p in (out / "runs").rglob("*")}
     monkeypatch.setattr(runner, "_client", lambda *a: pytest.fail("a cluster was started"))
-    again = runner.run_sweep(s, out, workers=2)
+    again = runner.run_sweep(s, out, workers=2, writer=BagRunWriter())
     assert (again["ran"], again["skipped"], again["ok"]) == (0, 6, 6)
     assert stamps == {p: p.stat().st_mtime_ns for p in (out / "runs").rglob("*")}
     assert pq.read_table(out / "manifest.parquet").to_pylist() == table
@@ -270,10 +280,28 @@ def test_six_runs_with_a_worker_killed_mid_run_then_nothing_to_do(tmp_path, monk
     assert not (out / "runs" / "run-000004").exists()
 
 
+@pytest.mark.ros
+def test_the_rollnoise_command_gives_the_sweep_its_bag_writer():
+    """The ``rollnoise`` command of the ROS layer injects the bag writer into the core's sweep
+    command (no notice); the core's own command line has none (the runs as .npz files)."""
+    _needs_ros()
+    from rollnoise_core import cli as core_cli
+    from rollnoise_core import sweeprun
+    from rollnoise_ros.cli import build_parser
+    from rollnoise_ros.sweep_bag import BagRunWriter
+
+    args = build_parser().parse_args(["sweep", "sw.yaml", "--out", "out"])
+    writer, notice = sweeprun.choose_writer(args.run_writer)
+    assert isinstance(writer, BagRunWriter) and writer.kind == "bag" and notice is None
+    core = core_cli.build_parser().parse_args(["sweep", "sw.yaml", "--out", "out"])
+    writer, notice = sweeprun.choose_writer(core.run_writer)
+    assert writer.kind == "npz" and notice.startswith("sweep: this command line has no bag writer; ")
+
+
 def test_failed_runs_are_recorded_with_their_line_and_the_sweep_goes_on(tmp_path):
     pytest.importorskip("distributed")
     pq = pytest.importorskip("pyarrow.parquet")
-    from rollnoise_ros import sweep as runner
+    from rollnoise_core import sweeprun as runner  # the runs as .npz files: no ROS needed
 
     # at 9 kHz the wheel's 4 kHz mode, split by the rotation, is too high from ~150 km/h on
     # (the simulator refuses on the worker); normal draws beyond [-60, 40] dB are refused up
@@ -321,7 +349,7 @@ def test_example_sweep_parses():
 
 
 def test_progress_line_without_a_terminal():
-    from rollnoise_ros.sweep import Progress
+    from rollnoise_core.sweeprun import Progress
 
     stream = io.StringIO()
     bar = Progress("x", 4, stream=stream, every_s=1e9)
@@ -337,12 +365,138 @@ def test_progress_line_without_a_terminal():
 
 def test_a_second_sweep_on_the_same_directory_is_refused(tmp_path):
     pytest.importorskip("distributed")
-    from rollnoise_ros import sweep as runner
+    from rollnoise_core import sweeprun as runner
 
     s = _sweep(tmp_path, {"base": {"case": "stiff-300"}})
     (tmp_path / "out").mkdir()
     with runner._Lock(tmp_path / "out"), pytest.raises(ValueError, match="another sweep is writing to it"):
         runner.run_sweep(s, tmp_path / "out", workers=1)
+
+
+# ------------------------------------------------------------------------- without ROS
+
+
+def test_numbers_in_a_sweep_file_are_read_as_yaml_1_2(tmp_path):
+    """Sweep files are read with the scenario files' YAML 1.2 loader: 1e9 is a float (YAML 1.1,
+    yaml.safe_load, reads it as the string '1e9')."""
+    f = tmp_path / "sw.yaml"
+    f.write_text(
+        "base: {case: stiff-300}\nduration_s: 2e0\nparameters:\n  pad_stiffness_npm: {values: [1e9, 3.0e8]}\n"
+    )
+    s = sweep_mod.load(f)
+    assert [r.values for r in s.runs] == [(("pad_stiffness_npm", 1e9),), (("pad_stiffness_npm", 3e8),)]
+    assert all(type(v) is float for r in s.runs for _, v in r.values)
+    assert [r.scenario.track.pad.stiffness_npm for r in s.runs] == [1e9, 3e8]
+    assert s.options.duration_s == 2.0
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("parameters: [\n")
+    with pytest.raises(SweepFileError, match=r"^sweep file .*bad.yaml': not valid YAML at line 2$"):
+        sweep_mod.load(bad)
+
+
+def test_a_run_task_writes_an_npz_that_verifies(tmp_path):
+    """The ROS-free run writer, run by the run task in this process (no dask): the .npz has
+    the wheelset channels and each stream at its own rate, cut to the run, and the run's
+    record verifies until a byte of the .npz changes."""
+    from rollnoise_core import manifest, sweeprun
+
+    s = _sweep(
+        tmp_path,
+        SMALL
+        | {
+            "base": {
+                "case": "stiff-300",
+                "measurements": [
+                    {"name": "axle", "channel": "wheelset_0/axlebox_acceleration", "fs_hz": 4000}
+                ],
+            },
+            "chunk_size": 700,
+        },
+    )
+    spec, o = s.runs[0], s.options
+    rec = sweeprun.run_task(spec, o, str(tmp_path / "out"), None, None)
+    assert rec["status"] == "ok", rec
+    run_dir = tmp_path / "out" / "runs" / spec.run_id
+    assert rec["output"] == "npz" and rec["npz"] == f"runs/{spec.run_id}/{spec.run_id}.npz"
+    assert {p.name for p in run_dir.iterdir()} == {f"{spec.run_id}.npz", manifest.RECORD_FILE}
+    assert (rec["npz_sha256"], rec["npz_bytes"]) == manifest.run_digest(run_dir)
+    with np.load(tmp_path / "out" / rec["npz"]) as z:
+        assert z["wheelset_0/rail_acceleration"].size == o.n_samples == rec["samples"]
+        assert str(z["run_key"]) == rec["run_key"] and float(z["fs_hz"]) == o.fs_hz
+        axle = z["measured/axle/axle"]
+        assert float(z["measured/axle/fs_hz"]) == 4000.0
+        first = int(z["measured/axle/first_sample_index"])
+        assert 0 < axle.size and first + axle.size <= o.n_samples * 4000.0 / o.fs_hz
+    key = sweep_mod.run_key(spec, o)
+    assert sweeprun.verified_record(run_dir, key) == rec
+    npz = tmp_path / "out" / rec["npz"]
+    data = bytearray(npz.read_bytes())
+    data[len(data) // 2] ^= 0xFF
+    npz.write_bytes(bytes(data))
+    assert sweeprun.verified_record(run_dir, key) is None
+
+
+def test_a_sweep_without_ros_writes_npz_runs_and_the_manifest(tmp_path, monkeypatch, capsys):
+    """``rollnoise sweep`` where ROS 2 is missing (rclpy and the message package made
+    unimportable): one line on stderr says so, every run is an .npz (the same samples as a
+    fresh simulator's), the manifest has every run; a second invocation does no work, and a
+    writer of bags refuses the directory."""
+    pytest.importorskip("distributed")
+    pq = pytest.importorskip("pyarrow.parquet")
+    from rollnoise_core import sweeprun
+    from rollnoise_ros.cli import main
+
+    for module in ("rclpy", "rclpy.serialization", "rollnoise_interfaces", "rollnoise_interfaces.msg"):
+        monkeypatch.setitem(sys.modules, module, None)  # import fails: "ROS 2 is not installed"
+    f = tmp_path / "sw.yaml"
+    f.write_text(yaml.safe_dump(SMALL | {"base": {"case": "stiff-300"}, "seeds": [0, 5]}))
+    out = tmp_path / "out"
+    assert main(["sweep", str(f), "--out", str(out), "--workers", "1"]) == 0
+    cap = capsys.readouterr()
+    err = cap.err.splitlines()
+    assert err[0] == "sweep: ROS 2 is not installed; runs are written as .npz files instead of bags"
+    assert all(line.startswith("sweep sw [") for line in err[1:]), err
+    assert "2 runs, 2 run now, 0 done before; 2 ok, 0 failed, 0 pending" in cap.out
+    rows = pq.read_table(out / "manifest.parquet").to_pylist()
+    assert [r["status"] for r in rows] == ["ok", "ok"] and [r["seed"] for r in rows] == [0, 5]
+    for row in rows:
+        assert row["output"] == "npz" and row["bag"] is None and row["npz_sha256"].startswith("sha256:")
+        assert row["samples"] == 2560 and any(k.startswith("level_db/wheelset_0/") for k in row)
+    spec = sweep_mod.load(f).runs[1]
+    ref = _fresh_run(spec.scenario, spec.seed, 2560)
+    with np.load(out / rows[1]["npz"]) as z:
+        np.testing.assert_array_equal(z["wheelset_0/rail_acceleration"], ref["wheelset_0/rail_acceleration"])
+    monkeypatch.setattr(sweeprun, "_client", lambda *a: pytest.fail("a cluster was started"))
+    assert main(["sweep", str(f), "--out", str(out)]) == 0
+    assert "2 runs, 0 run now, 2 done before" in capsys.readouterr().out
+
+    class Bags:
+        kind, description = "bag", "bags"
+
+    with pytest.raises(
+        ValueError, match="run-000000 there was written by the npz run writer, this sweep writes bags"
+    ):
+        sweeprun.plan(sweep_mod.load(f), out, writer=Bags())
+
+
+def test_without_dask_the_sweep_command_says_what_to_install(tmp_path, monkeypatch, capsys):
+    from rollnoise_core import cli as core_cli
+    from rollnoise_core import sweeprun
+    from rollnoise_ros.cli import main
+
+    f = tmp_path / "sw.yaml"
+    f.write_text(yaml.safe_dump({"base": {"case": "stiff-300"}}))
+    for module in ("dask.distributed", "pyarrow"):
+        with monkeypatch.context() as m:
+            m.setitem(sys.modules, module, None)
+            for entry in (main, core_cli.main):
+                assert entry(["sweep", str(f), "--out", str(tmp_path / "out")]) == 2
+                err = capsys.readouterr().err
+                assert err == f"rollnoise: error: {sweeprun.NEEDS}\n"
+                assert sweeprun.NEEDS == (
+                    "sweep: needs dask.distributed and pyarrow (pip install 'rollnoise[sweep]')"
+                )
+    assert not (tmp_path / "out").exists()
 
 
 _CACHE_CHILD = """

@@ -1,42 +1,41 @@
-"""``rollnoise sweep``: the runs of a sweep file on dask.distributed, one bag each, and the
-Parquet manifest of their features (docs/sweeps.md).
+"""``rollnoise sweep``: the runs of a sweep file on dask.distributed, and the Parquet manifest
+of their features (docs/sweeps.md). No ROS here: what a run writes is a run writer's
+(runwriter.py), given to :func:`run_sweep`; the ``rollnoise`` command of the ROS layer gives
+its bag writer, without it the runs are written as .npz files (runwriter.NpzRunWriter).
 
     rollnoise sweep examples/sweep-speeds.yaml --out sweeps/speeds [--workers 2]
     rollnoise sweep SWEEP.yaml --out /shared/sweeps/x --scheduler tcp://HOST:8786
 
 The output directory::
 
-    runs/<run id>/              a bag per run (rosbag2 MCAP: metadata.yaml, <run id>_0.mcap)
-                                and its record rollnoise-run.json (outputs and features)
+    runs/<run id>/              a run's files (a bag: metadata.yaml, <run id>_0.mcap; or
+                                <run id>.npz) and its record rollnoise-run.json (outputs and
+                                features)
     failed/<run id>.json        the record of a run that failed (its one-line error)
     manifest.parquet            one row per run (rollnoise_core.manifest)
-    .staging/                   runs being written; a run's bag directory is renamed into
-                                runs/ only when complete, so runs/ never holds a partial bag
+    .staging/                   runs being written; a run's directory is renamed into runs/
+                                only when complete, so runs/ never holds a partial run
 
 By default the runs go to a ``LocalCluster`` of worker processes (one thread each), its
 scheduler, workers and HTTP routes bound to 127.0.0.1 (random ports); ``--scheduler`` uses
 an existing cluster, whose workers must see the output directory (and the table cache, to
-share it) at the same paths. The tasks are
-one ``prepare`` per distinct set of rail tables (rollnoise_core.sweep.prepare_key: it builds
-them into the table cache) and one task per run, submitted when its prepare task is done (as
-data, not as a dependency, so that dask does not keep the runs near it), so every table is
-built once per cache directory (the cache also builds an entry once when processes miss it
-together: rollnoise_core.cache).
+share it) at the same paths. The tasks are one ``prepare`` per distinct set of rail tables
+(rollnoise_core.sweep.prepare_key: it builds them into the table cache) and one task per
+run, submitted when its prepare task is done (as data, not as a dependency, so that dask does
+not keep the runs near it), so every table is built once per cache directory (the cache also
+builds an entry once when processes miss it together: rollnoise_core.cache).
 
-A bag holds what the simulator node publishes (rollnoise_ros.topics): the three
-single-channel VibrationChunk topics of the leading wheelset (REP-103 signs) and the latched
-Scenario message, plus one multi-channel VibrationChunk topic per output stream of the
-scenario (``/rollnoise/trackside/<sensor>``, ``/rollnoise/measured/<name>``; vertical
-kinematics negated to z up as for the node's channels, forces as computed). Stamps start at
-:data:`T0_NS` (a fixed epoch: a rerun has the same stamps and samples; not the same bytes,
-since rclpy's CDR serialisation leaves the alignment padding after strings uninitialised); a
-chunk's log time is the time after its last sample, when a real-time stream would publish it.
+A run task drives its Simulator through the one drive loop (``Simulator.spans``): every span
+goes to the band levels (manifest.BandLevels), the run writer and the reference detector
+(monitoring.Monitor); its ground-truth events are kept for the manifest.
+
+dask and pyarrow are the ``sweep`` extra (``pip install 'rollnoise[sweep]'``): this module
+imports them only when a sweep runs.
 """
 
 from __future__ import annotations
 
 import fcntl
-import json
 import logging
 import os
 import re
@@ -47,12 +46,10 @@ import time
 import uuid
 from pathlib import Path
 
-from rollnoise_core import fileio, manifest, validate
-from rollnoise_core import sweep as sweep_mod
-from rollnoise_core.chunk import Chunk
-from rollnoise_core.sweep import RunOptions, RunSpec, Sweep, prepare_key, run_key
+from . import fileio, manifest, runwriter, validate
+from . import sweep as sweep_mod
+from .sweep import RunOptions, RunSpec, Sweep, prepare_key, run_key
 
-T0_NS = 946_684_800 * 10**9  # 2000-01-01T00:00:00Z: stamp of sample 0 of every run
 #: Fault injection for the tests: ``<run id>:<marker file>`` makes the worker running that
 #: run kill itself (SIGKILL) half-way through, once: the marker file records that it did.
 FAULT_ENV = "ROLLNOISE_SWEEP_FAULT"
@@ -63,7 +60,18 @@ WORKER_ENV = {"NUMBA_NUM_THREADS": "1"}
 #: environ) to hand freed memory back to the OS; with it a run's many chunk-sized numpy
 #: allocations take 35-45 % longer (measured, benchmarks/bench_sweep.py), so it is unset.
 DASK_CONFIG = {"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None}
+#: The one line of ``rollnoise sweep`` without the ``sweep`` extra.
+NEEDS = "sweep: needs dask.distributed and pyarrow (pip install 'rollnoise[sweep]')"
 _SCHEDULER_RE = re.compile(r"(tcp|tls)://\S+:\d+")
+
+
+def require() -> None:
+    """Raise the one-line ValueError :data:`NEEDS` unless dask.distributed and pyarrow import."""
+    try:
+        import dask.distributed  # noqa: F401
+        import pyarrow.parquet  # noqa: F401
+    except ImportError:
+        raise ValueError(NEEDS) from None
 
 
 # --------------------------------------------------------------------------- the tasks
@@ -86,7 +94,7 @@ def _one_line(exc: BaseException) -> str:
 def prepare(scenario, options: RunOptions, cache_dir: str | None) -> str | None:
     """Task: build the run's rail model and sensor tables into the cache (by constructing
     its Simulator). Returns None, or the one-line reason the simulator refused it."""
-    from rollnoise_core.timedomain import Simulator
+    from .timedomain import Simulator
 
     _task_setup(cache_dir)
     try:
@@ -96,26 +104,38 @@ def prepare(scenario, options: RunOptions, cache_dir: str | None) -> str | None:
     return None
 
 
-def verified_record(bag_dir: Path, key: str) -> dict | None:
-    """The record of a finished run if it is the run of ``key`` and its bag still has the
-    content hash the record gives; None otherwise."""
-    rec = manifest.read_record(bag_dir / manifest.RECORD_FILE)
+def output_kind(rec: dict) -> str:
+    """The run writer kind of a run record (records without one are of bags)."""
+    return str(rec.get("output") or "bag")
+
+
+def verified_record(run_dir: Path, key: str) -> dict | None:
+    """The record of a finished run if it is the run of ``key`` and its files still have the
+    content hash the record gives (manifest.run_digest); None otherwise."""
+    rec = manifest.read_record(run_dir / manifest.RECORD_FILE)
     if rec is None or rec.get("run_key") != key or rec.get("status") != "ok":
         return None
     try:
-        digest, _ = manifest.bag_digest(bag_dir)
+        digest, _ = manifest.run_digest(run_dir)
     except OSError:
         return None
-    return rec if digest == rec.get("bag_sha256") else None
+    return rec if digest == rec.get(f"{output_kind(rec)}_sha256") else None
 
 
 def run_task(
-    spec: RunSpec, options: RunOptions, out: str, cache_dir: str | None, refusal: str | None
+    spec: RunSpec,
+    options: RunOptions,
+    out: str,
+    cache_dir: str | None,
+    refusal: str | None,
+    writer: runwriter.RunWriter | None = None,
 ) -> dict:
-    """Task: one run. Writes its bag under ``out/.staging``, then renames it to
-    ``out/runs/<run id>``; returns its record (status ok, or failed with the one-line error).
-    ``refusal`` is the result of its prepare task (None, or the simulator's refusal)."""
+    """Task: one run. Writes its files with ``writer`` (default runwriter.NpzRunWriter) under
+    ``out/.staging``, then renames its directory to ``out/runs/<run id>``; returns its record
+    (status ok, or failed with the one-line error). ``refusal`` is the result of its prepare
+    task (None, or the simulator's refusal)."""
     _task_setup(cache_dir)
+    writer = runwriter.NpzRunWriter() if writer is None else writer
     out_dir = Path(out)
     final = out_dir / "runs" / spec.run_id
     key = run_key(spec, options)
@@ -127,14 +147,14 @@ def run_task(
         return _failed(spec, key, refusal, 0.0)
     t0 = time.perf_counter()
     stage = out_dir / ".staging" / f"{spec.run_id}.{uuid.uuid4().hex[:12]}"
-    bag_dir = stage / spec.run_id
+    run_dir = stage / spec.run_id
     try:
-        rec = _simulate(spec, options, bag_dir, key)
+        rec = _simulate(spec, options, run_dir, key, writer)
         rec["wall_time_s"] = time.perf_counter() - t0
-        manifest.write_record(bag_dir / manifest.RECORD_FILE, rec)
+        manifest.write_record(run_dir / manifest.RECORD_FILE, rec)
         final.parent.mkdir(parents=True, exist_ok=True)
         try:
-            os.rename(bag_dir, final)
+            os.rename(run_dir, final)
         except OSError:  # another attempt got there first: keep the one that verifies
             other = verified_record(final, key)
             if other is None:
@@ -165,89 +185,52 @@ def _fault(marker: Path):
     os.kill(os.getpid(), signal.SIGKILL)
 
 
-def _simulate(spec: RunSpec, o: RunOptions, bag_dir: Path, key: str) -> dict:
-    from rclpy.serialization import serialize_message
+def _simulate(spec: RunSpec, o: RunOptions, run_dir: Path, key: str, writer) -> dict:
+    from .monitoring import Monitor
+    from .timedomain import Simulator
 
-    from rollnoise_core.monitoring import Monitor
-    from rollnoise_core.timedomain import Simulator
-    from rollnoise_interfaces.msg import Scenario as ScenarioMsg
-    from rollnoise_ros import rosenv
-    from rollnoise_ros import topics as T
-    from rollnoise_ros.bag import BagWriter, qos_to_dict
-    from rollnoise_ros.convert import chunk_to_msg, ns_to_stamp, sample_time_ns
-
-    rosenv.ament_prefix()  # the message definitions are looked up in the ament index
     s = spec.scenario
     sim = Simulator(s, fs_hz=o.fs_hz, seed=spec.seed, ramp_s=o.ramp_s, f_max_hz=o.f_max_hz)
-    fs = sim.fs
     levels = manifest.BandLevels(o)
-    writer = BagWriter(bag_dir, custom_data={"rollnoise.run_id": spec.run_id, "rollnoise.run_key": key})
-    chunk_qos = [qos_to_dict(T.qos("chunk"))]
-    specs = T.scenario_channels(s)  # the topics the simulator node publishes for s
-    for ch in specs:
-        writer.add_topic(T.absolute(ch.topic), T.VIBRATION_CHUNK_TYPE, chunk_qos)
-    scenario_topic = T.absolute(T.SCENARIO_TOPIC)
-    writer.add_topic(scenario_topic, T.SCENARIO_TYPE, [qos_to_dict(T.qos("scenario"))])
-    m = ScenarioMsg()
-    ns_to_stamp(T0_NS, m.header.stamp)
-    m.header.frame_id = T.TRACK_FRAME
-    m.case_name = str(spec.scenario_data.get("case", "stiff-300"))
-    m.speed_mps = float(s.speed_mps)
-    m.pad_stiffness_npm = float(s.track.pad.stiffness_npm)
-    m.roughness_offset_db = float(s.roughness_offset_db)
-    m.seed = int(spec.seed)
-    m.fs_hz = float(fs)
-    m.valid_from_sample_index = 0
-    m.wheelset_offsets_m = [float(w.offset_m) for w in s.wheelsets]
-    m.sensor_names = [sn.name for sn in s.sensors]
-    m.sensor_x_m = [float(sn.x_m) for sn in s.sensors]
-    m.measurement_names = [x.name for x in s.measurements]
-    m.parameters_json = json.dumps(s.to_dict(), sort_keys=True)
-    writer.write(scenario_topic, serialize_message(m), T0_NS)
+    run_dir.mkdir(parents=True, exist_ok=True)
+    sink = writer.open(run_dir, runwriter.RunInfo.of(spec, o, key), sim)
     monitor = Monitor.for_simulator(sim)
     events, found = [], []
     fault = _fault_marker(spec.run_id)
-    n_total, done, seq = o.n_samples, 0, 0
-    try:
-        while done < n_total:
-            c = sim.step(min(o.chunk_size, n_total - done))
-            streams = sim.take_streams()
+    n_total, done = o.n_samples, 0
+    try:  # the one drive loop: wheelset chunk, streams and events of each span
+        for span in sim.spans(n_total, o.chunk_size):
+            c, streams = span.chunk, span.streams
             levels.push(c.names, c)
             for name, sc in streams.items():
                 levels.push(
                     [f"{name}/{q}" for q in sc.names] if name.startswith("trackside/") else [name], sc
                 )
-            for ch in specs:
-                src = c if not ch.stream else streams.get(ch.stream)
-                if src is None:  # a stream that completed nothing in this chunk
-                    continue
-                row = src[ch.core_channel] * ch.quantity.sign
-                view = Chunk(src.first_sample_index, src.fs_hz, (ch.name,), (ch.quantity.unit,), row[None, :])
-                stamp = sample_time_ns(T0_NS, src.first_sample_index, src.fs_hz)
-                log = sample_time_ns(T0_NS, src.first_sample_index + src.n_samples, src.fs_hz)
-                msg = chunk_to_msg(view, stamp, frame_id=ch.frame)
-                writer.write(T.absolute(ch.topic), serialize_message(msg), log, sequence=seq)
-            events += [e for e in sim.take_events() if e.sample_index < n_total]
+            sink.write(span)
+            events += span.events_before(n_total)
             found += monitor.push(c, streams)
-            done += c.n_samples
-            seq += 1
+            done += span.n_samples
             if fault is not None and 2 * done >= n_total:
                 _fault(fault)
-    finally:
-        writer.close()
-    digest, nbytes = manifest.bag_digest(bag_dir)
-    lv = levels.levels()
+    except BaseException:
+        sink.abort()
+        raise
+    output = sink.close()
+    kind = writer.kind
+    digest, nbytes = manifest.run_digest(run_dir)
+    rel = Path("runs") / spec.run_id / output.path if output.path else Path("runs") / spec.run_id
     return {
         "run_id": spec.run_id,
         "run_key": key,
         "status": "ok",
         "error": None,
-        "bag": f"runs/{spec.run_id}",
-        "bag_sha256": digest,
-        "bag_bytes": nbytes,
+        "output": kind,
+        kind: rel.as_posix(),
+        f"{kind}_sha256": digest,
+        f"{kind}_bytes": nbytes,
         "samples": done,
         "lost_contact_samples": int(sim.lost_contact_samples),
-        "levels": lv,
+        "levels": levels.levels(),
         "ground_truth": manifest.ground_truth(events),
         "detections": manifest.detections(found),
     }
@@ -318,11 +301,14 @@ class _Lock:
         return False
 
 
-def plan(sweep: Sweep, out: Path, retry_failed: bool = False) -> tuple[dict[str, dict], list[RunSpec]]:
-    """What exists already: records of the runs that are done (their bag verifies) or failed
+def plan(
+    sweep: Sweep, out: Path, retry_failed: bool = False, writer: runwriter.RunWriter | None = None
+) -> tuple[dict[str, dict], list[RunSpec]]:
+    """What exists already: records of the runs that are done (their files verify) or failed
     for good (same run key; refused up front, or failed before and ``retry_failed`` is off),
-    and the runs still to do. A damaged or incomplete bag is removed (it is redone). Raises a
-    one-line ValueError if ``out`` holds a run of another sweep."""
+    and the runs still to do. A damaged or incomplete run is removed (it is redone). Raises a
+    one-line ValueError if ``out`` holds a run of another sweep, or (given ``writer``) a run
+    written by another kind of run writer (bags against .npz files)."""
     done: dict[str, dict] = {}
     todo: list[RunSpec] = []
     for spec in sweep.runs:
@@ -334,6 +320,11 @@ def plan(sweep: Sweep, out: Path, retry_failed: bool = False) -> tuple[dict[str,
                 raise ValueError(
                     f"--out = {str(out)!r}: {spec.run_id} there is a run of another sweep (other "
                     "parameters or options); use a new --out directory"
+                )
+            if rec is not None and writer is not None and output_kind(rec) != writer.kind:
+                raise ValueError(
+                    f"--out = {str(out)!r}: {spec.run_id} there was written by the {output_kind(rec)} run "
+                    f"writer, this sweep writes {writer.description}; use a new --out directory"
                 )
             rec = verified_record(final, key)
             if rec is not None:
@@ -359,21 +350,24 @@ def run_sweep(
     retry_failed: bool = False,
     cache_dir: str | None = None,
     stream=None,
+    writer: runwriter.RunWriter | None = None,
 ) -> dict:
-    """Run every run of ``sweep`` that is not done yet and write the manifest; returns
-    ``{"runs", "ran", "skipped", "ok", "failed", "pending", "manifest"}``."""
+    """Run every run of ``sweep`` that is not done yet, each written by ``writer`` (default
+    runwriter.NpzRunWriter; the ROS layer has a bag writer, in its sweep_bag module), and write
+    the manifest; returns ``{"runs", "ran", "skipped", "ok", "failed", "pending", "manifest"}``."""
+    writer = runwriter.check(runwriter.NpzRunWriter() if writer is None else writer)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     with _Lock(out):
         shutil.rmtree(out / ".staging", ignore_errors=True)  # a killed earlier sweep's leftovers
-        records, todo = plan(sweep, out, retry_failed)
+        records, todo = plan(sweep, out, retry_failed, writer)
         skipped = len(records)
         try:
             for rec in records.values():
                 if rec["status"] == "failed":
                     _keep_failed(out, rec)
             if todo:
-                _execute(sweep, out, todo, records, workers, scheduler, cache_dir, stream)
+                _execute(sweep, out, todo, records, workers, scheduler, cache_dir, stream, writer)
         finally:
             path = _write_manifest(sweep, out, records)
             shutil.rmtree(out / ".staging", ignore_errors=True)
@@ -415,7 +409,7 @@ def _client(workers, scheduler):
     return Client(cluster), cluster
 
 
-def _execute(sweep, out, todo, records, workers, scheduler, cache_dir, stream):
+def _execute(sweep, out, todo, records, workers, scheduler, cache_dir, stream, writer):
     from dask.distributed import as_completed
 
     o = sweep.options
@@ -448,6 +442,7 @@ def _execute(sweep, out, todo, records, workers, scheduler, cache_dir, stream):
                         str(out),
                         cache_dir,
                         refusal,
+                        writer,
                         key=f"{spec.run_id}-{token}",
                         pure=False,
                     )
@@ -481,8 +476,27 @@ def _write_manifest(sweep: Sweep, out: Path, records: dict) -> Path:
     return manifest.write_manifest(out / "manifest.parquet", rows, sweep)
 
 
-def cmd_sweep(args) -> int:
-    """``rollnoise sweep``: checks everything before any work (one-line errors)."""
+# --------------------------------------------------------------------------- the command
+
+
+def choose_writer(provider=None) -> tuple[runwriter.RunWriter, str | None]:
+    """The run writer of ``rollnoise sweep`` and the one-line notice to print (or None).
+
+    ``provider`` is what the command line injects (the ``rollnoise`` command of the ROS
+    layer: a function returning its bag writer, or None when ROS 2 is not installed). Without
+    one, or when it returns None, the runs are written by runwriter.NpzRunWriter."""
+    writer = provider() if provider is not None else None
+    if writer is not None:
+        return runwriter.check(writer), None
+    npz = runwriter.NpzRunWriter()
+    why = "this command line has no bag writer" if provider is None else "ROS 2 is not installed"
+    return npz, f"sweep: {why}; runs are written as {npz.description} instead of bags"
+
+
+def cmd_sweep(args, provider=None) -> int:
+    """``rollnoise sweep``: checks everything before any work (one-line errors), then runs the
+    sweep with the writer :func:`choose_writer` gives for ``provider``."""
+    require()
     sweep = sweep_mod.load(args.sweep)
     fileio.check_output("--out", args.out, directory=True)
     if args.scheduler is not None:
@@ -494,7 +508,10 @@ def cmd_sweep(args) -> int:
     cache_dir = None
     if args.cache is not None:
         cache_dir = str(fileio.check_output("--cache", args.cache, directory=True).resolve())
-    s = run_sweep(sweep, args.out, workers, args.scheduler, args.retry_failed, cache_dir)
+    writer, notice = choose_writer(provider)
+    if notice is not None:
+        print(notice, file=sys.stderr, flush=True)
+    s = run_sweep(sweep, args.out, workers, args.scheduler, args.retry_failed, cache_dir, writer=writer)
     print(
         f"sweep {sweep.name}: {s['runs']} runs, {s['ran']} run now, {s['skipped']} done before; "
         f"{s['ok']} ok, {s['failed']} failed, {s['pending']} pending; manifest {s['manifest']}"
