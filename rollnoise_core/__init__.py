@@ -13,15 +13,20 @@ used by every layer, such as spectra or validate, would otherwise sit in an arbi
 
 base: signal processing and plumbing
   validate     argument checks with one-line errors naming parameter, value and range
+  _moved       old import paths of moved names, with a DeprecationWarning, for one release
   fileio       atomic_path(): every output file written whole or not at all; output-path checks
+  yamlio       the YAML 1.2 loader of scenario and sweep files, with one-line errors
   cache        disk cache of built tables and models (atomic, keyed by their parameters)
   chunk        Chunk: a block of multichannel samples stamped with its first sample index
+  stages       Stage: the output stages' streaming protocol (push a chunk, get chunks; a | b)
   spectra      1/3-octave bands and levels, Welch PSDs (offline and running), H1, windows
   vectfit      z-domain vector fitting: rational (pole-residue) models of sampled responses
   kernels      numba kernels of the engines: the per-sample wheel/rail/contact loops
   tablekernels numba kernels of the tables (Green's function rows) and the fixed sensors
 
 model: the physics of the components, and the frequency-domain model
+  options      the simulator's options, declared once (type, unit, range, default, help), from
+               which the node parameters, CLI flags, scenario and sweep keys are generated
   damping      how a loss factor becomes a complex stiffness: hysteretic, viscous, causal fit
   wheel        modal wheel (rigid mass and modes), stationary and rotating receptances
   contact      elliptic Hertz contact: constant, linear stiffness, static compression, filter
@@ -59,7 +64,10 @@ runs and tools: what composes the engine with the stages, and the data tools
   paper        the paper's six-case comparison of both models, its figures and summary
   sweep        sweep files: a base scenario, ranges/choices/distributions over its keys, seeds;
                grid, seeded random and Latin hypercube sampling, run keys (docs/sweeps.md)
-  manifest     a sweep's features (1/3-octave levels, events) and its Parquet manifest
+  sweeprun     ``rollnoise sweep``: the driver on dask.distributed (plan, execute, progress, lock,
+               manifest) and its tasks, each run through Simulator.spans into a run writer
+  runwriter    the run-writer interface of a sweep's runs and its ROS-free writer (.npz per run)
+  manifest     a sweep's features (1/3-octave levels, events), content hashes, Parquet manifest
   scenario_file YAML scenario files (docs/scenarios.md)
   plots        figures (matplotlib, Agg backend), written atomically
   cli          the ``rollnoise`` command line (the ROS layer adds its commands)
