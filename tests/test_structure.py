@@ -22,7 +22,7 @@ LAYERS = {
     "radiation section2d",
     "engine": "greens railfit railengines trackside span timedomain warmup",
     "fed by chunks": "soundpower passby mictable microphone cnossos monitoring",
-    "runs and tools": "runs paper sweep sweeprun runwriter manifest scenario_file plots cli",
+    "runs and tools": "runs paper sweep sweeprun runwriter manifest scenario_file plots cli cli_acoustics",
 }
 #: the engine's driver: what the fed layer never imports
 DRIVER = {"timedomain", "railengines", "warmup"}
@@ -114,6 +114,8 @@ def test_one_drive_loop():
     names = {"_step", "_take_streams", "_take_events", "take_streams", "take_events"}
     users = set()
     for p in _sources(CORE, ROS, ROOT / "benchmarks", ROOT / "tests", ROOT / "docs"):
+        if p.name == "test_structure.py":  # it calls the deprecated methods on purpose
+            continue
         for n in ast.walk(ast.parse(p.read_text())):
             if isinstance(n, ast.Attribute) and n.attr in names:
                 users.add(str(p.relative_to(ROOT)))
