@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import CASE_NAMES, case, fileio, freqdomain, options, plots, scenario_file, spectra, track, validate
+from . import CASE_NAMES, case, fileio, freqdomain, options, scenario_file, spectra, track, validate
 from .damping import MODELS, Damping
 from .scenario import from_parameters
 
@@ -146,6 +146,8 @@ def _predict_one(args, name):
 
 
 def cmd_predict(args):
+    from . import plots  # matplotlib only when a figure is drawn
+
     names = list(CASE_NAMES) if args.case == "all" else [args.case]
     for n in names:
         case(n)  # validate every name before any work
@@ -181,6 +183,8 @@ def _print_levels(name, centres, levels, out):
 
 
 def cmd_receptance(args):
+    from . import plots  # matplotlib only when a figure is drawn
+
     _check_outputs(args)
     s = _scenario(args, args.case)
     tr = s.track

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import options, plots, scenario_file, spectra, validate
+from . import options, scenario_file, spectra, validate
 from .cli import FS_ALIAS, Progress, _check_outputs, _finite_or_none, _scenario, _text, _write_json
 from .damping import MODELS
 from .scenario import CASE_NAMES
@@ -16,7 +16,7 @@ from .scenario import CASE_NAMES
 
 def cmd_passby(args):
     """Pass-by level of a train from the FD prediction and/or the TD spectra (rollnoise_core.passby)."""
-    from . import passby, runs, soundpower
+    from . import passby, plots, runs, soundpower  # plots (matplotlib) only when this command runs
     from . import train as train_mod
 
     validate.choice("--train", args.train, train_mod.PRESETS)

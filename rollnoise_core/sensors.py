@@ -20,7 +20,6 @@ from dataclasses import dataclass
 from fractions import Fraction
 
 import numpy as np
-import scipy.signal
 
 from . import validate
 from .chunk import Chunk
@@ -154,6 +153,8 @@ class MeasurementChain(Stage):
         else:
             n = TAPS_PER_PHASE * max(self.up, self.down) + 1
             cutoff = 0.9 * min(1.0, self.up / self.down) / self.up  # of the up-sampled Nyquist
+            import scipy.signal  # here: a scenario (which names its sensors) loads no scipy
+
             h = scipy.signal.firwin(n, cutoff, window=("kaiser", 8.0)) * self.up
             self.centre = (n - 1) // 2
             taps = -(-n // self.up)

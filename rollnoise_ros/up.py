@@ -56,7 +56,6 @@ from datetime import datetime, timezone
 from pathlib import Path
 
 from rollnoise_core import fileio, options, scenario_file, train, validate
-from rollnoise_core.monitoring import monitored_channels
 from rollnoise_core.scenario import from_parameters
 from rollnoise_ros import report, rosenv
 from rollnoise_ros import topics as T
@@ -194,6 +193,8 @@ def check_args(a) -> None:
     a.spectra_channels = spectra_channels(a.spectra_channels, a.scenario_obj, a.channels)
     if a.detector is None:
         a.detector = bool(a.scenario_obj.defects)
+    from rollnoise_core.monitoring import monitored_channels  # scipy: only once a run is checked
+
     a.wild_channels, a.axlebox_channels = monitored_channels(a.scenario_obj)
 
 

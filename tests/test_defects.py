@@ -182,6 +182,7 @@ def test_each_flat_impact_at_its_ground_truth_sample():
         assert e.x_m == pytest.approx(c[W0 + "contact_position"][k], abs=1e-9)
 
 
+@pytest.mark.validate  # long: make validate (README, Validation)
 def test_joint_and_corrugation_events_of_each_wheelset():
     """A bogie over a joint and a corrugated span: one joint_passage per wheelset, at the
     sample where that wheelset's input is lowest (+-1); the corrugation input starts and ends
@@ -234,6 +235,7 @@ def test_defects_keep_chunk_invariance_and_determinism():
 # ------------------------------------------------------------------ physics
 
 
+@pytest.mark.validate  # long: make validate (README, Validation)
 def test_flat_impact_force_rises_to_a_maximum_then_contact_is_lost():
     """50 mm new flat, 0.46 m / 600 kg wheel at 65 kN on stiff-pad track, smooth rail: the peak
     force rises from 10 to 30 km/h, then falls (at 120 km/h) as the wheel loses contact over the

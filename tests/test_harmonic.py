@@ -20,7 +20,7 @@ def _model(name, offset=0.0, fs=FS):
     return s, railfit.rail_model(s.track, spec)
 
 
-@pytest.mark.parametrize("name", ["soft-200", "stiff-400"])
+@pytest.mark.parametrize("name", ["soft-200", pytest.param("stiff-400", marks=pytest.mark.validate)])
 def test_fitted_kernel_equals_the_exact_moving_greens_function(name):
     """The model's h(xi, j) (head rows + harmonic poles) against an exact table 160 ms long,
     per frequency from 20 Hz to 0.4 fs, relative to the bay-averaged response."""
@@ -39,6 +39,7 @@ def test_fitted_kernel_equals_the_exact_moving_greens_function(name):
     assert np.abs(20 * np.log10(bay_avg)).max() < 0.1
 
 
+@pytest.mark.validate  # long: make validate (README, Validation)
 def test_the_fit_holds_each_harmonic_at_its_sleeper_passing_frequency():
     """The static load makes the line m v/d with harmonic m's response there: within 1 %."""
     s, m = _model("soft-300")

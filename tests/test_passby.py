@@ -223,6 +223,7 @@ def test_passby_bad_input_is_one_line_and_exit_2(args, message, capsys):
     assert err.count("\n") == 1 and message in err
 
 
+@pytest.mark.validate  # long: make validate (README, Validation)
 def test_passby_td_route_and_both(capsys):
     """`--route both`: the FD and the TD document with the same keys, and td_minus_fd is
     their difference; the TD rail velocity is that of the time-domain run (not the FD one)."""

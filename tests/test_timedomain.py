@@ -28,7 +28,7 @@ CHANNELS = [
         ("soft-300", 25600.0, "harmonic"),
         ("stiff-300", 25600.0, "harmonic"),
         ("soft-300", 51200.0, "harmonic"),
-        ("stiff-300", 25600.0, "table"),
+        pytest.param("stiff-300", 25600.0, "table", marks=pytest.mark.validate),
     ],
 )
 def test_v_to_0_limit_matches_frequency_domain_within_half_a_db(name, fs, engine):
@@ -65,6 +65,7 @@ def _lines(name, **kw):
     return np.array(line), f, amp, f_sp, sim
 
 
+@pytest.mark.validate  # long: make validate (README, Validation)
 def test_sleeper_passing_lines_at_multiples_of_v_over_d():
     line, f, amp, f_sp, sim = _lines("stiff-300")
     assert np.all(line > 1e4 * np.median(amp))

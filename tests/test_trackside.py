@@ -111,6 +111,7 @@ def test_fixed_point_transfer_matches_the_periodic_track(distance):
     assert np.abs(10 * np.log10(ratio)).max() < 0.5, np.round(10 * np.log10(ratio), 2)
 
 
+@pytest.mark.validate  # long: make validate (README, Validation)
 @pytest.mark.parametrize("name", ["soft-300", "stiff-300"])
 def test_decay_rate_of_the_sensor_model_matches_an_independent_finite_element_rail(name):
     """The EN 15461 procedure on the trackside model's own transfer functions (the DFT of its
@@ -135,6 +136,7 @@ def test_decay_rate_of_the_sensor_model_matches_an_independent_finite_element_ra
     assert np.all(np.abs(model - fe) < 1.0)
 
 
+@pytest.mark.validate  # long: make validate (README, Validation)
 def test_bogie_coupling_changes_the_bands_and_stays_bounded():
     """A bogie on soft pads with and without the rail coupling, same roughness: the coupled
     force and rail levels differ from the uncoupled ones (by more than 0.3 dB in some band for
