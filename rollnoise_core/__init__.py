@@ -46,7 +46,9 @@ engine: the streaming time-domain model
   greens       moving-point Green's function table of the track (the table engine's rail)
   railfit      the harmonic engine's rail: head table plus bay-harmonic pole filters, couplings
   railengines  the Simulator's two rail back-ends (table and harmonic) and their loops
+  contactinput the roughness each contact rolls over: synthesis, cross-fades, trailing wheelsets
   trackside    fixed trackside sensors: the rail's response at a fixed point to the moving forces
+  outputstages the Simulator's output stages (trackside sensors, measurement chains) and streams
   span         Span: what one Simulator.advance produces (chunk, streams, events, positions)
   timedomain   Simulator: the streaming time-domain model; advance(n) is the one drive loop
   warmup       compiles the kernels into numba's cache once (make setup), so that processes agree

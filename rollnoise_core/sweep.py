@@ -45,7 +45,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import scenario_file, validate, yamlio
+from . import options, scenario_file, validate, yamlio
 from .scenario import Scenario
 
 SAMPLINGS = ("grid", "random", "lhs")
@@ -294,18 +294,18 @@ def _base(value, source: str, base_dir: Path) -> tuple[dict, str]:
 
 
 def _options(data: dict, source: str) -> RunOptions:
-    fs = validate.in_range("fs_hz", data.get("fs_hz", 25600.0), 4000.0, 409600.0, "Hz")
-    f_max = validate.in_range("f_max_hz", data.get("f_max_hz", 5000.0), 100.0, 100000.0, "Hz")
+    fs = options.check("fs_hz", data.get("fs_hz", 25600.0))
+    f_max = options.check("f_max_hz", data.get("f_max_hz", 5000.0))
     if f_max > 0.4 * fs:
         raise SweepFileError(f"{source}: f_max_hz = {f_max:g}: must be <= 0.4 fs_hz = {0.4 * fs:g} Hz")
-    ramp = validate.in_range("ramp_s", data.get("ramp_s", 0.5), 0.0, 60.0, "s")
-    duration = validate.in_range("duration_s", data.get("duration_s", 2.0), 0.0, 86400.0, "s", lo_open=True)
+    ramp = options.check("ramp_s", data.get("ramp_s", 0.5))
+    duration = options.check("duration_s", data.get("duration_s", 2.0))
     if duration <= ramp:
         raise SweepFileError(
             f"{source}: duration_s = {duration:g}: must be > ramp_s = {ramp:g} s (levels are taken after "
             "the start-up ramp)"
         )
-    chunk = validate.integer("chunk_size", data.get("chunk_size", 1024), 16, 65536)
+    chunk = options.check("chunk_size", data.get("chunk_size", 1024))
     bands = data.get("bands_hz", [50.0, 5000.0])
     if not (isinstance(bands, list) and len(bands) == 2):
         raise SweepFileError(f"{source}: bands_hz = {bands!r}: must be [lowest, highest] nominal band [Hz]")

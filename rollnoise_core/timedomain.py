@@ -55,16 +55,16 @@ from collections import namedtuple
 
 import numpy as np
 
-from . import cache, kernels, options, spectra, validate
+from . import cache, kernels, options, validate
 from . import wheel as wheel_mod
 from .chunk import Chunk
+from .contactinput import ROUGHNESS_TAPER, RoughnessInput
 from .defects import DefectInput, GroundTruthEvent
+from .outputstages import OutputStages
 from .railengines import FIT_FACTOR, HarmonicRail, TableRail, ir_truncation_error
-from .roughness import RoughnessStream
 from .scenario import Scenario
-from .sensors import WHEELSET_QUANTITIES, MeasurementChain
+from .sensors import WHEELSET_QUANTITIES
 from .span import Span
-from .trackside import TracksideStage
 
 QUANTITIES = WHEELSET_QUANTITIES
 QUANTITY_NAMES = tuple(q for q, _ in QUANTITIES)
@@ -72,19 +72,14 @@ D1 = np.array([1 / 280, -4 / 105, 1 / 5, -4 / 5, 0.0, 4 / 5, -1 / 5, 4 / 105, -1
 D2 = np.array([-1 / 560, 8 / 315, -1 / 5, 8 / 5, -205 / 72, 8 / 5, -1 / 5, 8 / 315, -1 / 560])
 LOOKAHEAD = 4
 ENGINE_BLOCK = 4  # the engine advances in whole groups of kernels.GROUP samples
-ROUGHNESS_TAPER = (0.40, 0.50)  # fractions of fs
 CROSSFADE_S = 0.02
 CONTACT_MODELS = ("hertz", "linear")
 ENGINES = ("harmonic", "table")
 SUPPORTS = ("discrete", "continuous")
 IR_MAX_ERROR_DB = 0.25
 RUNTIME_FIELDS = ("speed_mps", "roughness_offset_db", "track", "preload_n", "name")
-INTERP_HALF = 16  # taps on each side of the band-limited interpolation of the rail profile
-#: A trailing wheelset's delay [samples] within this of a whole number is taken as whole.
-DELAY_SNAP = 1e-9
 DEFAULT_RAMP_S = 0.5  # start-up ramp of the roughness and the preloads [s]
 SENSOR_REACH_M = 30.0  # trackside sensors see the wheels within this distance [m]
-PENDING_MAX = 1 << 24  # samples a stream may hold between two advance() calls
 _ROWS = ("force", "rail", "wheel", "delta", "position", "rough")  # engine rows per wheelset
 
 WheelArrays = namedtuple("WheelArrays", "modes start rigid_scale")
@@ -93,6 +88,85 @@ WheelArrays = namedtuple("WheelArrays", "modes start rigid_scale")
 def channel_names(n_wheelsets: int) -> tuple[tuple[str, str], ...]:
     """(name, unit) of every channel: ``wheelset_<k>/<quantity>``."""
     return tuple((f"wheelset_{k}/{q}", u) for k in range(n_wheelsets) for q, u in QUANTITIES)
+
+
+def check_runnable(s: Scenario, fs: float, n_lags: int, f_max: float) -> None:
+    """One-line ValueError if the rate ``fs`` [Hz] cannot carry the wheel modes of ``s`` (split
+    by the rotation) or ``n_lags`` rail lags are too short for its track up to ``f_max`` [Hz]."""
+    for ws in s.wheelsets:
+        for mode in ws.wheel.modes:
+            top = mode.frequency_hz + mode.nodal_diameters * s.speed_mps / ws.wheel.radius_m / (2 * np.pi)
+            if top > 0.45 * fs:
+                raise ValueError(
+                    f"fs_hz = {fs:g}: too low for the wheel mode at {mode.frequency_hz:g} Hz "
+                    f"(split to {top:.0f} Hz); must be >= {top / 0.45:.0f} Hz"
+                )
+    err, f_err = ir_truncation_error(s, fs, n_lags, 50.0, f_max)
+    if err > IR_MAX_ERROR_DB:
+        need = n_lags
+        while need < 8 * fs and ir_truncation_error(s, fs, need, 50.0, f_max)[0] > IR_MAX_ERROR_DB:
+            need = int(need * 1.25) + 1
+        raise ValueError(
+            f"ir_length_s = {n_lags / fs:g}: too short for this track "
+            f"(receptance error {err:.2f} dB in the {f_err:.0f} Hz band, must be < "
+            f"{IR_MAX_ERROR_DB} dB); must be >= {need / fs:.3f} s"
+        )
+
+
+def wheel_poles(s: Scenario, fs: float):
+    """Pole arrays of every wheel of ``s`` at ``fs`` [Hz] (kernels.WheelArrays: pole multipliers
+    exp(p dt), coefficients, each wheel's first pole, rigid-body scale dt^2/M) and each wheel's
+    instantaneous compliance and rigid-body share [m/N] (impulse invariance, docs/engine.md)."""
+    dt = 1.0 / fs
+    m_all, coef_all, start = [], [], [0]
+    c_wheel, c_rigid_all, scale = [], [], []
+    for ws in s.wheelsets:
+        w = ws.wheel
+        omega = s.speed_mps / w.radius_m if s.rotation else 0.0
+        poles, coefs = [], []
+        for m in w.modes:
+            wr = 2 * np.pi * m.frequency_hz
+            sigma, wd = m.damping_ratio * wr, wr * np.sqrt(1 - m.damping_ratio**2)
+            split = s.rotation and m.nodal_diameters > 0
+            shifts = (m.nodal_diameters * omega, -m.nodal_diameters * omega) if split else (0.0,)
+            for sh in shifts:
+                poles.append(-sigma + 1j * (wd + sh))
+                coefs.append(dt / (m.modal_mass_kg * wd * len(shifts)))
+        mult = np.exp(np.array(poles, complex) * dt)
+        coefs = np.array(coefs, float)
+        # Impulse invariance aliases the mass-like tails of every pole into the band, which
+        # shifts the static gain; an instantaneous compliance restores it exactly at DC:
+        # modes: alpha_modes(0) - H_discrete(z=1); rigid mass: +dt^2/(12 M) (the constant
+        # term of -dt^2 / (4 M sin^2(w dt/2)) = -1/(M w^2) - dt^2/(12 M) + ...).
+        static = wheel_mod.receptance(
+            w, [1e-6], rigid_mass=False, speed_mps=s.speed_mps if s.rotation else 0.0
+        )[0].real
+        discrete = np.sum(coefs * (mult / (1.0 - mult)).imag) if coefs.size else 0.0
+        c_rigid = dt * dt / (12.0 * w.mass_kg)
+        c_rigid_all.append(c_rigid)
+        c_wheel.append((static - discrete) + c_rigid)
+        scale.append(dt * dt / w.mass_kg)
+        m_all.append(mult)
+        coef_all.append(coefs)
+        start.append(start[-1] + mult.size)
+    mult = np.concatenate(m_all)
+    arrays = mult, np.concatenate(coef_all), np.asarray(start, np.int64), np.asarray(scale)
+    return arrays, c_wheel, c_rigid_all
+
+
+def contact_params(s: Scenario, c_wheel, c_rigid, params: np.ndarray) -> None:
+    """Fill each wheelset's row of the kernels' parameter array ``params`` (kernels.P_*): Hertz
+    constant and linear stiffness, static compression and load, the wheel's instantaneous
+    compliance ``c_wheel`` and its rigid-body share ``c_rigid`` [m/N] times the load."""
+    for a, ws in enumerate(s.wheelsets):
+        sa = s.for_wheelset(a)
+        par = params[a]
+        par[kernels.P_C_H] = sa.hertz_constant
+        par[kernels.P_K_H] = sa.contact_stiffness
+        par[kernels.P_DELTA0] = sa.static_compression
+        par[kernels.P_PRELOAD] = ws.preload_n
+        par[kernels.P_C_WHEEL] = c_wheel[a]
+        par[kernels.P_Y_W_CONST] = c_rigid[a] * ws.preload_n
 
 
 class Simulator:
@@ -169,13 +243,12 @@ class Simulator:
             )
         if scenario.kinematics == "stationary" and len(scenario.wheelsets) > 1:
             raise ValueError("kinematics = 'stationary': needs a single wheelset (train = None)")
-        self._check_runnable(scenario)
+        check_runnable(scenario, self.fs, self.n_lags, self.f_max)
         chans = channel_names(len(scenario.wheelsets))
         self.names = tuple(c[0] for c in chans)
         self.units = tuple(c[1] for c in chans)
         self.builds: list[cache.CacheInfo] = []
         self.lost_contact_samples = 0
-        self._generation = 0
         self._init_state(scenario)
 
     @staticmethod
@@ -189,97 +262,9 @@ class Simulator:
         first = min(x for sn in scenario.sensors for x in (sn.x_m, *(sn.shear_gauges_m or ())))
         return first - sensor_reach_m - scenario.speed_mps * ramp_s - 1.0
 
-    # ------------------------------------------------------------------ validation
-    def _check_runnable(self, s: Scenario):
-        for ws in s.wheelsets:
-            for mode in ws.wheel.modes:
-                top = mode.frequency_hz + mode.nodal_diameters * s.speed_mps / ws.wheel.radius_m / (2 * np.pi)
-                if top > 0.45 * self.fs:
-                    raise ValueError(
-                        f"fs_hz = {self.fs:g}: too low for the wheel mode at {mode.frequency_hz:g} Hz "
-                        f"(split to {top:.0f} Hz); must be >= {top / 0.45:.0f} Hz"
-                    )
-        err, f_err = ir_truncation_error(s, self.fs, self.n_lags, 50.0, self.f_max)
-        if err > IR_MAX_ERROR_DB:
-            need = self.n_lags
-            while (
-                need < 8 * self.fs
-                and ir_truncation_error(s, self.fs, need, 50.0, self.f_max)[0] > IR_MAX_ERROR_DB
-            ):
-                need = int(need * 1.25) + 1
-            raise ValueError(
-                f"ir_length_s = {self.n_lags / self.fs:g}: too short for this track "
-                f"(receptance error {err:.2f} dB in the {f_err:.0f} Hz band, must be < "
-                f"{IR_MAX_ERROR_DB} dB); must be >= {need / self.fs:.3f} s"
-            )
-
     # ------------------------------------------------------------------ set-up
     def _speed(self, s: Scenario) -> float:
         return s.speed_mps if s.kinematics == "moving" else 0.0
-
-    def _wheels(self, s: Scenario):
-        """Pole arrays of every wheel (kernels.WheelArrays) and each wheel's instantaneous
-        compliance and rigid-body share."""
-        dt = 1.0 / self.fs
-        m_all, coef_all, start = [], [], [0]
-        self._c_wheel, self._c_rigid, scale = [], [], []
-        for ws in s.wheelsets:
-            w = ws.wheel
-            omega = s.speed_mps / w.radius_m if s.rotation else 0.0
-            poles, coefs = [], []
-            for m in w.modes:
-                wr = 2 * np.pi * m.frequency_hz
-                sigma, wd = m.damping_ratio * wr, wr * np.sqrt(1 - m.damping_ratio**2)
-                split = s.rotation and m.nodal_diameters > 0
-                shifts = (m.nodal_diameters * omega, -m.nodal_diameters * omega) if split else (0.0,)
-                for sh in shifts:
-                    poles.append(-sigma + 1j * (wd + sh))
-                    coefs.append(dt / (m.modal_mass_kg * wd * len(shifts)))
-            mult = np.exp(np.array(poles, complex) * dt)
-            coefs = np.array(coefs, float)
-            # Impulse invariance aliases the mass-like tails of every pole into the band, which
-            # shifts the static gain; an instantaneous compliance restores it exactly at DC:
-            # modes: alpha_modes(0) - H_discrete(z=1); rigid mass: +dt^2/(12 M) (the constant
-            # term of -dt^2 / (4 M sin^2(w dt/2)) = -1/(M w^2) - dt^2/(12 M) + ...).
-            static = wheel_mod.receptance(
-                w, [1e-6], rigid_mass=False, speed_mps=s.speed_mps if s.rotation else 0.0
-            )[0].real
-            discrete = np.sum(coefs * (mult / (1.0 - mult)).imag) if coefs.size else 0.0
-            c_rigid = dt * dt / (12.0 * w.mass_kg)
-            self._c_rigid.append(c_rigid)
-            self._c_wheel.append((static - discrete) + c_rigid)
-            scale.append(dt * dt / w.mass_kg)
-            m_all.append(mult)
-            coef_all.append(coefs)
-            start.append(start[-1] + mult.size)
-        mult = np.concatenate(m_all)
-        return mult, np.concatenate(coef_all), np.asarray(start, np.int64), np.asarray(scale)
-
-    def _contact_params(self, s: Scenario):
-        for a, ws in enumerate(s.wheelsets):
-            sa = s.for_wheelset(a)
-            par = self._params[a]
-            par[kernels.P_C_H] = sa.hertz_constant
-            par[kernels.P_K_H] = sa.contact_stiffness
-            par[kernels.P_DELTA0] = sa.static_compression
-            par[kernels.P_PRELOAD] = ws.preload_n
-            par[kernels.P_C_WHEEL] = self._c_wheel[a]
-            par[kernels.P_Y_W_CONST] = self._c_rigid[a] * ws.preload_n
-
-    def _roughness_stream(self, s: Scenario) -> RoughnessStream:
-        v = s.speed_mps
-        lo, hi = ROUGHNESS_TAPER
-
-        def psd(nu):
-            x = v * np.asarray(nu) / self.fs
-            taper = np.where(x <= lo, 1.0, np.cos(0.5 * np.pi * np.clip((x - lo) / (hi - lo), 0, 1)) ** 2)
-            return s.filtered_roughness_psd(nu) * taper
-
-        ss = np.random.SeedSequence(self.seed, spawn_key=(0, self._generation))
-        self._generation += 1
-        return RoughnessStream(
-            psd, v / self.fs, seed=int(ss.generate_state(1, np.uint64)[0] >> 1), dtype=np.float32
-        )
 
     def _init_state(self, s: Scenario):
         self.scenario = s
@@ -287,14 +272,14 @@ class Simulator:
         self.offsets = np.array([w.offset_m for w in s.wheelsets])
         self._eng_index = 0  # next engine sample
         self._rail = TableRail(self, s) if self.engine == "table" else HarmonicRail(self, s)
-        mult, coefs, start, scale = self._wheels(s)
+        (mult, coefs, start, scale), self._c_wheel, self._c_rigid = wheel_poles(s, self.fs)
         self._z = np.zeros((kernels.N_Z, mult.size))
         self._z[kernels.M_RE], self._z[kernels.M_IM], self._z[kernels.Z_COEF] = mult.real, mult.imag, coefs
         self._mode_start = start
         self._rigid_scale = scale
         self._params = np.zeros((n_w, kernels.N_PARAMS))
         self._state = np.zeros((n_w, kernels.N_STATE))
-        self._contact_params(s)
+        contact_params(s, self._c_wheel, self._c_rigid, self._params)
         self._rail.initial_state(self._state)
         p0 = np.array([w.preload_n for w in s.wheelsets])
         for a in range(n_w):  # the modes' steady state under the preload
@@ -313,12 +298,7 @@ class Simulator:
             self._params[a, kernels.P_DELTA_REF] = sa.static_compression - (y_w0[a] - y_r0[a])
             # Newton state: with a zero slope the first start value is sqrt(delta0) itself
             self._state[a, kernels.S_U] = np.sqrt(sa.static_compression)
-        self._stream = self._roughness_stream(s)
-        self._fade = None  # (old stream, samples done, samples total)
-        self._gain = 1.0  # roughness gain relative to the stream design
-        self._gain_ramp = None  # (start gain, end gain, samples done, total)
-        self._profile = np.zeros(0)  # rail profile of the leading wheelset, for trailing ones
-        self._profile_start = 0  # engine index of _profile[0]
+        self._input = RoughnessInput(self.seed, self.fs, s)
         self._seg_index, self._seg_x = 0, self.x_start
         self._seg_rolled = self.x_start  # where the roughness and the defects are read (_rolled)
         self._defects = DefectInput(s, self.fs) if s.defects else None
@@ -334,49 +314,12 @@ class Simulator:
         self._eng[:, :LOOKAHEAD] = init.reshape(-1, 1)
         self._eng_len = LOOKAHEAD  # columns of _eng in use; column 0 = sample out - LOOKAHEAD
         self._ones = np.ones(0)
-        self._init_sensors(s, p0)
-
-    def _init_sensors(self, s: Scenario, p0: np.ndarray):
-        """The output stages after the engine: trackside sensors and measurement chains."""
-        self._pending: dict[str, list[Chunk]] = {}
-        self.trackside = None
-        if s.sensors:
-            decimation = 2 if self.f_max <= 0.2 * self.fs else 1  # half the rate when the band allows
-            ir_s = FIT_FACTOR * self.n_lags / self.fs
-            self.trackside = TracksideStage(
-                s.track,
-                s.sensors,
-                self.fs,
-                decimation,
-                ir_s,
-                self.sensor_reach,
-                p0,
-                self.progress,
-                self.use_cache,
-            )
-            self.builds.extend(self.trackside.builds)
-        self._chains = {}
-        for m in s.measurements:
-            fs_in = self.trackside.fs if m.channel.startswith("trackside/") else self.fs
-            self._chains[m.name] = MeasurementChain(m, fs_in)
-
-    def _pend(self, stream: str, chunk: Chunk):
-        if chunk.n_samples == 0:
-            return
-        queue = self._pending.setdefault(stream, [])
-        queue.append(chunk)
-        if sum(c.n_samples for c in queue) > PENDING_MAX:
-            raise RuntimeError(
-                f"stream {stream}: more than {PENDING_MAX} samples in one advance(); advance in smaller spans"
-            )
-
-    def _measure(self, prefix: str, chunk: Chunk):
-        """Feed the measurement chains of the channels ``prefix/<quantity>`` in chunk."""
-        for m in self.scenario.measurements:
-            head, _, quantity = m.channel.rpartition("/")
-            if head == prefix:
-                for out in self._chains[m.name].push(chunk):
-                    self._pend(f"measured/{m.name}", out)
+        ir_s = FIT_FACTOR * self.n_lags / self.fs  # the output stages: trackside sensors, chains
+        self._stages = OutputStages(
+            s, self.fs, self.f_max, ir_s, self.sensor_reach, p0, self.progress, self.use_cache
+        )
+        self.trackside = self._stages.trackside
+        self.builds.extend(self._stages.builds)
 
     def track_positions(self, index: int) -> np.ndarray:
         """Track position [m] of every wheelset's contact at output sample ``index``: the
@@ -387,13 +330,7 @@ class Simulator:
         return x - self.offsets
 
     def _take_streams(self) -> dict[str, Chunk]:
-        """Everything the output stages completed since the last call, by stream:
-        ``trackside/<sensor>`` (the ideal channels of a sensor at the stage rate) and
-        ``measured/<name>`` (a measurement at its own rate), each one contiguous Chunk with its
-        own sample index and rate. The streams trail the engine by their filters' delays."""
-        out = {k: Chunk.concatenate(v) for k, v in self._pending.items() if v}
-        self._pending = {}
-        return out
+        return self._stages.take()
 
     def _modes_prediction(self, a: int):
         """The part of the next sample's modal wheel displacement known before the current
@@ -414,7 +351,7 @@ class Simulator:
         """Raise ValueError (one line) if :meth:`set_scenario` would refuse ``new``; fast
         (no rail build), so a caller can accept or reject a change before :meth:`prepare`."""
         self._check_change(new)
-        self._check_runnable(new)
+        check_runnable(new, self.fs, self.n_lags, self.f_max)
 
     def prepare(self, new: Scenario) -> None:
         """Validate a scenario for :meth:`set_scenario` and build (or load) its rail into the
@@ -449,7 +386,7 @@ class Simulator:
         changed = self._check_change(new)
         if not changed:
             return self._eng_index
-        self._check_runnable(new)
+        check_runnable(new, self.fs, self.n_lags, self.f_max)
         if "speed_mps" in changed:
             self._seg_x = self._position(np.array([self._eng_index]))[0]
             self._seg_rolled = self._rolled(np.array([self._eng_index]))[0]
@@ -458,25 +395,17 @@ class Simulator:
         if {"speed_mps", "track"} & set(changed):
             self._rail.change(new)
         if "speed_mps" in changed:
-            mult, _, _, _ = self._wheels(new)
+            (mult, _, _, _), self._c_wheel, self._c_rigid = wheel_poles(new, self.fs)
             self._z[kernels.M_RE], self._z[kernels.M_IM] = mult.real, mult.imag
             for a in range(len(new.wheelsets)):
                 self._modes_prediction(a)
-        self._contact_params(new)
+        contact_params(new, self._c_wheel, self._c_rigid, self._params)
+        crossfade = int(round(CROSSFADE_S * self.fs))
         if {"speed_mps", "preload_n"} & set(changed):  # new sampling grid or contact patch
-            self._fade = (self._stream, 0, int(round(CROSSFADE_S * self.fs)))
-            self._stream = self._roughness_stream(new)
+            self._input.change_stream(new, crossfade)
         if "roughness_offset_db" in changed:
-            target = self._gain * 10.0 ** ((new.roughness_offset_db - old.roughness_offset_db) / 20.0)
-            self._gain_ramp = (self._current_gain(), target, 0, int(round(CROSSFADE_S * self.fs)))
-            self._gain = target
+            self._input.change_level(new.roughness_offset_db - old.roughness_offset_db, crossfade)
         return self._eng_index
-
-    def _current_gain(self):
-        if self._gain_ramp is None:
-            return self._gain
-        g0, g1, done, total = self._gain_ramp
-        return g0 + (g1 - g0) * done / total
 
     # ------------------------------------------------------------------ engine
     def _position(self, idx: np.ndarray) -> np.ndarray:
@@ -498,57 +427,6 @@ class Simulator:
         out, self._events = self._events, []
         return out
 
-    def _roughness(self, n: int) -> np.ndarray:
-        r = self._stream.next(n)
-        if self._fade is not None:
-            old, done, total = self._fade
-            k = np.arange(done, done + n)
-            w = np.clip((k + 1) / (total + 1), 0.0, 1.0)
-            r = np.sin(0.5 * np.pi * w) * r + np.cos(0.5 * np.pi * w) * old.next(n)
-            self._fade = None if done + n >= total else (old, done + n, total)
-        gains = np.full(n, self._gain)
-        if self._gain_ramp is not None:
-            g0, g1, done, total = self._gain_ramp
-            k = np.arange(done, done + n)
-            gains = g0 + (g1 - g0) * np.clip((k + 1) / total, 0.0, 1.0)
-            self._gain_ramp = None if done + n >= total else (g0, g1, done + n, total)
-        return r * gains
-
-    def _trailing_roughness(self, lead: np.ndarray, i0: int, out: np.ndarray):
-        """The rail profile at each trailing wheelset's position: the leading wheelset's
-        samples delayed by offset / (v dt), interpolated with a Kaiser-windowed sinc of
-        2 INTERP_HALF taps (constant while the speed is: one correlation per wheelset; the
-        delay is at least INTERP_HALF samples for any offset >= 1 m below 1600 m/s)."""
-        n = lead.size
-        self._profile = np.concatenate([self._profile, lead])
-        step = self._speed(self.scenario) / self.fs
-        taps = np.arange(-INTERP_HALF + 1, INTERP_HALF + 1)
-        for a in range(1, out.shape[0]):
-            # sample i0 reads the profile at i0 - delay: split the delay into whole samples and a
-            # fraction once, so that the weights do not depend on i0 (chunk invariance: the
-            # rounding of i0 - delay did, for a delay within 1e-12 of a whole number of samples)
-            delay = self.offsets[a] / step
-            whole = int(np.floor(delay))
-            frac = delay - whole
-            if frac > 1.0 - DELAY_SNAP:
-                whole, frac = whole + 1, 0.0
-            elif frac < DELAY_SNAP:
-                frac = 0.0
-            j = i0 - whole - self._profile_start  # _profile index of sample i0, if frac = 0
-            base = j - 1 if frac > 0.0 else j
-            x = (1.0 - frac if frac > 0.0 else 0.0) - taps
-            weights = np.sinc(x) * spectra.kaiser_window(x / INTERP_HALF)
-            lo = base + taps[0]  # first _profile index that sample i0 uses
-            seg = np.zeros(n + taps.size - 1)
-            first = max(0, -lo)  # indices before the profile's start read zeros
-            if first < seg.size:
-                seg[first:] = self._profile[lo + first : lo + seg.size]
-            out[a] = np.correlate(seg, weights, "valid")
-        keep = int(np.ceil(self.offsets[-1] / step)) + 2 * INTERP_HALF + 8 if out.shape[0] > 1 else 0
-        drop = max(0, self._profile.size - keep)
-        self._profile = self._profile[drop:]
-        self._profile_start += drop
-
     def _advance(self, n: int):
         """Run the engine for n more samples into the engine buffer."""
         i0 = self._eng_index
@@ -564,10 +442,10 @@ class Simulator:
         x[:] = lead[None, :] - self.offsets[:, None]
         bays = x / self.scenario.track.spacing_m
         phase = bays - np.floor(bays)  # bay phase of every wheelset, [0, 1)
-        lead_rough = self._roughness(n)
+        lead_rough = self._input.lead(n)
         rough[0] = lead_rough
         if n_w > 1:
-            self._trailing_roughness(lead_rough, i0, rough)
+            self._input.trailing(lead_rough, i0, self._speed(self.scenario) / self.fs, self.offsets, rough)
         if i0 < self.ramp_n:
             blend = 0.5 - 0.5 * np.cos(np.pi * np.minimum(np.arange(i0, i0 + n) / self.ramp_n, 1.0))
             rough *= blend
@@ -588,10 +466,7 @@ class Simulator:
         self.lost_contact_samples += self._rail.run(
             model, x, phase, rough, blend, wheels, self._params, self._state, (force, rail, wheel, delta)
         )
-        if self.trackside is not None:
-            for name, chunk in self.trackside.push(i0, force, x).items():
-                self._pend(f"trackside/{name}", chunk)
-                self._measure(f"trackside/{name}", chunk)
+        self._stages.push_engine(i0, force, x)
         self._eng_len += n
         self._eng_index += n
 
@@ -670,11 +545,11 @@ class Simulator:
             mass = self.scenario.wheelsets[a].wheel.mass_kg
             data[base + 7] = (p0 - data[base + 0]) / mass
         chunk = Chunk(self._out_index, self.fs, self.names, self.units, data)
-        if self._chains:
+        if self._stages.chains:
             for a in range(n_w):
                 rows = slice(a * nq, (a + 1) * nq)
                 sub = Chunk(chunk.first_sample_index, self.fs, QUANTITY_NAMES, self.units[rows], data[rows])
-                self._measure(f"wheelset_{a}", sub)
+                self._stages.measure(f"wheelset_{a}", sub)
         rest = self._eng_len - n  # keep LOOKAHEAD samples of history
         self._eng[:, :rest] = self._eng[:, n : self._eng_len].copy()
         self._eng_len = rest

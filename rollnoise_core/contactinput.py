@@ -1,0 +1,123 @@
+"""The roughness input of the time-domain engine: what each contact rolls over, sample by sample
+(docs/engine.md §2.4; the Simulator's input stage).
+
+The leading wheelset's roughness is synthesised on its contact-point sampling grid (spacing
+v dt) as a Gaussian process whose PSD is the scenario's roughness PSD times the contact filter
+|H|^2 times an anti-alias taper (1 up to 0.40 fs, cos^2 to 0 at fs/2). A speed or preload change
+cross-fades to a new stream over ``crossfade`` samples (sin/cos, equal power); a level change
+ramps the gain linearly. A trailing wheelset reads the same rail profile at its own position,
+delayed by offset / (v dt) and interpolated with a Kaiser-windowed sinc. Units: m.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import spectra
+from .roughness import RoughnessStream
+from .scenario import Scenario
+
+ROUGHNESS_TAPER = (0.40, 0.50)  # fractions of fs
+INTERP_HALF = 16  # taps on each side of the band-limited interpolation of the rail profile
+#: A trailing wheelset's delay [samples] within this of a whole number is taken as whole.
+DELAY_SNAP = 1e-9
+
+
+class RoughnessInput:
+    """The roughness of every contact (module docstring) for roughness ``seed`` at ``fs_hz``.
+    Each new stream (the first, and one per speed or preload change) draws its own seed from
+    ``(seed, generation)``, so a run repeats for a seed whatever its changes."""
+
+    def __init__(self, seed: int, fs_hz: float, scenario: Scenario):
+        self.seed, self.fs = seed, fs_hz
+        self._generation = 0
+        self._stream = self._new_stream(scenario)
+        self._fade = None  # (old stream, samples done, samples total)
+        self._gain = 1.0  # roughness gain relative to the stream design
+        self._gain_ramp = None  # (start gain, end gain, samples done, total)
+        self._profile = np.zeros(0)  # rail profile of the leading wheelset, for trailing ones
+        self._profile_start = 0  # engine index of _profile[0]
+
+    def _new_stream(self, s: Scenario) -> RoughnessStream:
+        v = s.speed_mps
+        lo, hi = ROUGHNESS_TAPER
+
+        def psd(nu):
+            x = v * np.asarray(nu) / self.fs
+            taper = np.where(x <= lo, 1.0, np.cos(0.5 * np.pi * np.clip((x - lo) / (hi - lo), 0, 1)) ** 2)
+            return s.filtered_roughness_psd(nu) * taper
+
+        ss = np.random.SeedSequence(self.seed, spawn_key=(0, self._generation))
+        self._generation += 1
+        return RoughnessStream(
+            psd, v / self.fs, seed=int(ss.generate_state(1, np.uint64)[0] >> 1), dtype=np.float32
+        )
+
+    def change_stream(self, new: Scenario, crossfade: int) -> None:
+        """A new sampling grid or contact patch: cross-fade to the stream of ``new``."""
+        self._fade = (self._stream, 0, crossfade)
+        self._stream = self._new_stream(new)
+
+    def change_level(self, change_db: float, ramp: int) -> None:
+        """Ramp the level by ``change_db`` [dB] over ``ramp`` samples."""
+        target = self._gain * 10.0 ** (change_db / 20.0)
+        self._gain_ramp = (self._current_gain(), target, 0, ramp)
+        self._gain = target
+
+    def _current_gain(self):
+        if self._gain_ramp is None:
+            return self._gain
+        g0, g1, done, total = self._gain_ramp
+        return g0 + (g1 - g0) * done / total
+
+    def lead(self, n: int) -> np.ndarray:
+        """The leading wheelset's next ``n`` roughness samples [m]."""
+        r = self._stream.next(n)
+        if self._fade is not None:
+            old, done, total = self._fade
+            k = np.arange(done, done + n)
+            w = np.clip((k + 1) / (total + 1), 0.0, 1.0)
+            r = np.sin(0.5 * np.pi * w) * r + np.cos(0.5 * np.pi * w) * old.next(n)
+            self._fade = None if done + n >= total else (old, done + n, total)
+        gains = np.full(n, self._gain)
+        if self._gain_ramp is not None:
+            g0, g1, done, total = self._gain_ramp
+            k = np.arange(done, done + n)
+            gains = g0 + (g1 - g0) * np.clip((k + 1) / total, 0.0, 1.0)
+            self._gain_ramp = None if done + n >= total else (g0, g1, done + n, total)
+        return r * gains
+
+    def trailing(self, lead: np.ndarray, i0: int, step_m: float, offsets: np.ndarray, out: np.ndarray):
+        """The rail profile at each trailing wheelset's position (rows 1.. of ``out``): the
+        leading wheelset's samples ``lead`` (from engine sample ``i0``) delayed by offset /
+        ``step_m`` (v dt [m]), interpolated with 2 INTERP_HALF taps (constant while the speed
+        is: one correlation per wheelset; the delay is at least INTERP_HALF samples for any
+        offset >= 1 m below 1600 m/s)."""
+        n = lead.size
+        self._profile = np.concatenate([self._profile, lead])
+        taps = np.arange(-INTERP_HALF + 1, INTERP_HALF + 1)
+        for a in range(1, out.shape[0]):
+            # sample i0 reads the profile at i0 - delay: split the delay into whole samples and a
+            # fraction once, so that the weights do not depend on i0 (chunk invariance: the
+            # rounding of i0 - delay did, for a delay within 1e-12 of a whole number of samples)
+            delay = offsets[a] / step_m
+            whole = int(np.floor(delay))
+            frac = delay - whole
+            if frac > 1.0 - DELAY_SNAP:
+                whole, frac = whole + 1, 0.0
+            elif frac < DELAY_SNAP:
+                frac = 0.0
+            j = i0 - whole - self._profile_start  # _profile index of sample i0, if frac = 0
+            base = j - 1 if frac > 0.0 else j
+            x = (1.0 - frac if frac > 0.0 else 0.0) - taps
+            weights = np.sinc(x) * spectra.kaiser_window(x / INTERP_HALF)
+            lo = base + taps[0]  # first _profile index that sample i0 uses
+            seg = np.zeros(n + taps.size - 1)
+            first = max(0, -lo)  # indices before the profile's start read zeros
+            if first < seg.size:
+                seg[first:] = self._profile[lo + first : lo + seg.size]
+            out[a] = np.correlate(seg, weights, "valid")
+        keep = int(np.ceil(offsets[-1] / step_m)) + 2 * INTERP_HALF + 8 if out.shape[0] > 1 else 0
+        drop = max(0, self._profile.size - keep)
+        self._profile = self._profile[drop:]
+        self._profile_start += drop
