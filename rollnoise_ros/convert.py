@@ -1,4 +1,10 @@
-"""Chunk <-> VibrationChunk conversion (no physics, no rclpy import at module level).
+"""The rollnoise messages, built in one place (no physics, no rclpy import at module level).
+
+Chunk <-> VibrationChunk (:func:`chunk_to_msg`, :func:`msg_to_arrays`; one published channel of
+a step: :func:`channel_chunk`, :func:`channel_to_msg`), the latched Scenario
+(:func:`scenario_to_msg`), GroundTruthEvent (:func:`event_to_msg`) and Detection
+(:func:`detection_to_msg`). Every ROS-side producer (the simulator node, the sweep's bags)
+builds its messages here, so they agree field for field.
 
 A *chunk-like* object has ``first_sample_index`` (int), ``fs_hz`` (float),
 ``names`` and ``units`` (sequences of str) and ``data`` (array of shape
@@ -17,8 +23,14 @@ from typing import NamedTuple
 
 import numpy as np
 
+from rollnoise_core.chunk import Chunk
+from rollnoise_ros.topics import TRACK_FRAME
+
 __all__ = [
     "chunk_to_msg",
+    "channel_chunk",
+    "channel_to_msg",
+    "scenario_to_msg",
     "msg_to_arrays",
     "ChunkArrays",
     "sample_time_ns",
@@ -118,6 +130,69 @@ def chunk_to_msg(chunk, stamp, channels: Sequence[str] | None = None, frame_id: 
     msg.units = list(units)
     msg.samples_per_channel = int(data.shape[1])
     msg.data = fill_float64(data)
+    return msg
+
+
+def channel_chunk(spec, chunk, streams):
+    """One published channel (a ``rollnoise_ros.topics.ChannelSpec``) of one step: the
+    single-channel Chunk of its samples with the REP-103 sign applied, from ``chunk`` (the
+    wheelset channels) or from its stream in ``streams`` (``Span.streams``); None when the
+    stream completed no samples in this step (its filter delay)."""
+    src = streams.get(spec.stream) if spec.stream else chunk
+    if src is None:
+        return None
+    row = src[spec.core_channel]
+    data = row if spec.quantity.sign == 1.0 else -row
+    return Chunk(src.first_sample_index, src.fs_hz, (spec.name,), (spec.quantity.unit,), data[None, :])
+
+
+def channel_to_msg(spec, chunk, streams, t0_ns: int, frame_id: str = "", msg=None):
+    """The VibrationChunk of :func:`channel_chunk` (None when it is None), stamped at its first
+    sample for a stream whose sample 0 is at ``t0_ns``; ``msg`` is filled if given."""
+    one = channel_chunk(spec, chunk, streams)
+    if one is None:
+        return None
+    stamp = sample_time_ns(t0_ns, one.first_sample_index, one.fs_hz)
+    return chunk_to_msg(one, stamp, frame_id=frame_id, msg=msg)
+
+
+def scenario_to_msg(
+    scenario,
+    valid_from_sample_index: int,
+    t0_ns: int,
+    fs_hz: float,
+    seed: int,
+    case_name: str = "",
+    frame_id: str = TRACK_FRAME,
+    scenario_file: str = "",
+    msg=None,
+):
+    """The latched ``rollnoise_interfaces/msg/Scenario`` of a ``rollnoise_core.Scenario``, valid
+    from ``valid_from_sample_index`` (the first sample computed with it) and stamped at that
+    sample's time, for a stream whose sample 0 is at ``t0_ns``. ``frame_id``: the track frame
+    (with the node's prefix); ``parameters_json``: ``Scenario.to_dict()`` with sorted keys."""
+    import json
+
+    if msg is None:
+        from rollnoise_interfaces.msg import Scenario
+
+        msg = Scenario()
+    s = scenario
+    ns_to_stamp(sample_time_ns(t0_ns, valid_from_sample_index, fs_hz), msg.header.stamp)
+    msg.header.frame_id = frame_id
+    msg.case_name = case_name
+    msg.speed_mps = float(s.speed_mps)
+    msg.pad_stiffness_npm = float(s.track.pad.stiffness_npm)
+    msg.roughness_offset_db = float(s.roughness_offset_db)
+    msg.seed = int(seed)
+    msg.fs_hz = float(fs_hz)
+    msg.valid_from_sample_index = int(valid_from_sample_index)
+    msg.wheelset_offsets_m = [float(w.offset_m) for w in s.wheelsets]
+    msg.sensor_names = [sn.name for sn in s.sensors]
+    msg.sensor_x_m = [float(sn.x_m) for sn in s.sensors]
+    msg.measurement_names = [x.name for x in s.measurements]
+    msg.scenario_file = scenario_file
+    msg.parameters_json = json.dumps(s.to_dict(), sort_keys=True)
     return msg
 
 

@@ -80,3 +80,83 @@ def test_sample_time_is_exact_and_drift_free():
     k = np.arange(0, 10**6, 1024)
     stamps = np.array([sample_time_ns(t0, int(i), fs) for i in k])
     assert np.all(np.diff(stamps) == 40_000_000)
+
+
+def _scenario_by_hand(s, valid_from, t0_ns, fs, seed, case, frame, scenario_file):
+    """The Scenario message as the simulator node and the sweep built it field by field."""
+    import json
+
+    from rollnoise_interfaces.msg import Scenario
+    from rollnoise_ros.convert import ns_to_stamp
+
+    m = Scenario()
+    ns_to_stamp(sample_time_ns(t0_ns, valid_from, fs), m.header.stamp)
+    m.header.frame_id = frame
+    m.case_name = case
+    m.speed_mps = float(s.speed_mps)
+    m.pad_stiffness_npm = float(s.track.pad.stiffness_npm)
+    m.roughness_offset_db = float(s.roughness_offset_db)
+    m.seed = int(seed)
+    m.fs_hz = float(fs)
+    m.valid_from_sample_index = int(valid_from)
+    m.wheelset_offsets_m = [float(w.offset_m) for w in s.wheelsets]
+    m.sensor_names = [sn.name for sn in s.sensors]
+    m.sensor_x_m = [float(sn.x_m) for sn in s.sensors]
+    m.measurement_names = [x.name for x in s.measurements]
+    m.scenario_file = scenario_file
+    m.parameters_json = json.dumps(s.to_dict(), sort_keys=True)
+    return m
+
+
+def test_scenario_to_msg_is_the_message_the_node_and_the_sweep_built():
+    from pathlib import Path
+
+    from rollnoise_core import scenario_file
+    from rollnoise_core.scenario import from_parameters
+    from rollnoise_ros.convert import scenario_to_msg
+
+    coach = Path(__file__).resolve().parents[2] / "examples" / "coach.yaml"
+    t0 = 1_700_000_000_123_456_789
+    for s, args in [
+        (
+            from_parameters("stiff-300", speed_kmh=250.0),
+            (37_893, t0, 25600.0, 7, "stiff-300", "train1/track", ""),
+        ),
+        (scenario_file.load(coach), (0, t0, 12800.0, 3, "", "track", str(coach))),
+        (from_parameters("soft-200"), (0, t0, 25600.0, 0, "soft-200", "track", "")),  # the sweep's
+    ]:
+        want = _scenario_by_hand(s, *args)
+        valid_from, t0_ns, fs, seed, case, frame, path = args
+        got = scenario_to_msg(s, valid_from, t0_ns, fs, seed, case, frame, path)
+        assert got == want  # every field (CDR bytes differ in their padding, even for one message)
+        assert deserialize_message(serialize_message(got), type(want)) == want
+    sweep = scenario_to_msg(s, 0, t0, 25600.0, 0, "soft-200")  # frame and file: the defaults
+    assert sweep == want
+
+
+def test_channel_to_msg_takes_the_channel_from_its_stream_with_the_rep103_sign():
+    from rollnoise_core.chunk import Chunk as CoreChunk
+    from rollnoise_ros import topics as T
+    from rollnoise_ros.convert import channel_chunk, channel_to_msg
+
+    rng = np.random.default_rng(5)
+    names = ("wheelset_0/contact_force", "wheelset_0/rail_acceleration")
+    wheel = CoreChunk(2048, 25600.0, names, ("N", "m/s^2"), rng.standard_normal((2, 64)))
+    side = CoreChunk(100, 12800.0, ("rail_acceleration",), ("m/s^2",), rng.standard_normal((1, 32)))
+    force, accel = T.channel("wheelset_0/contact_force"), T.channel("wheelset_0/rail_acceleration")
+    trackside = T.channel("trackside/s1/rail_acceleration")
+    streams = {"trackside/s1": side}
+    assert np.array_equal(channel_chunk(force, wheel, streams).data[0], wheel.data[0])
+    assert np.array_equal(channel_chunk(accel, wheel, streams).data[0], -wheel.data[1])  # upward
+    one = channel_chunk(trackside, wheel, streams)
+    assert (one.first_sample_index, one.fs_hz, one.names) == (
+        100,
+        12800.0,
+        ("trackside/s1/rail_acceleration",),
+    )
+    assert np.array_equal(one.data[0], -side.data[0])
+    assert channel_chunk(trackside, wheel, {}) is None and channel_to_msg(trackside, wheel, {}, 0) is None
+    t0 = 1_000_000_000
+    m = channel_to_msg(trackside, wheel, streams, t0, "trackside_s1")
+    want = chunk_to_msg(one, sample_time_ns(t0, 100, 12800.0), frame_id="trackside_s1")
+    assert m == want and m.header.frame_id == "trackside_s1" and list(m.data) == list(-side.data[0])
