@@ -36,7 +36,6 @@ chunk's log time is the time after its last sample, when a real-time stream woul
 from __future__ import annotations
 
 import fcntl
-import json
 import logging
 import os
 import re
@@ -170,11 +169,10 @@ def _simulate(spec: RunSpec, o: RunOptions, bag_dir: Path, key: str) -> dict:
 
     from rollnoise_core.monitoring import Monitor
     from rollnoise_core.timedomain import Simulator
-    from rollnoise_interfaces.msg import Scenario as ScenarioMsg
     from rollnoise_ros import rosenv
     from rollnoise_ros import topics as T
     from rollnoise_ros.bag import BagWriter, qos_to_dict
-    from rollnoise_ros.convert import chunk_to_msg, ns_to_stamp, sample_time_ns
+    from rollnoise_ros.convert import chunk_to_msg, sample_time_ns, scenario_to_msg
 
     rosenv.ament_prefix()  # the message definitions are looked up in the ament index
     s = spec.scenario
@@ -188,21 +186,7 @@ def _simulate(spec: RunSpec, o: RunOptions, bag_dir: Path, key: str) -> dict:
         writer.add_topic(T.absolute(ch.topic), T.VIBRATION_CHUNK_TYPE, chunk_qos)
     scenario_topic = T.absolute(T.SCENARIO_TOPIC)
     writer.add_topic(scenario_topic, T.SCENARIO_TYPE, [qos_to_dict(T.qos("scenario"))])
-    m = ScenarioMsg()
-    ns_to_stamp(T0_NS, m.header.stamp)
-    m.header.frame_id = T.TRACK_FRAME
-    m.case_name = str(spec.scenario_data.get("case", "stiff-300"))
-    m.speed_mps = float(s.speed_mps)
-    m.pad_stiffness_npm = float(s.track.pad.stiffness_npm)
-    m.roughness_offset_db = float(s.roughness_offset_db)
-    m.seed = int(spec.seed)
-    m.fs_hz = float(fs)
-    m.valid_from_sample_index = 0
-    m.wheelset_offsets_m = [float(w.offset_m) for w in s.wheelsets]
-    m.sensor_names = [sn.name for sn in s.sensors]
-    m.sensor_x_m = [float(sn.x_m) for sn in s.sensors]
-    m.measurement_names = [x.name for x in s.measurements]
-    m.parameters_json = json.dumps(s.to_dict(), sort_keys=True)
+    m = scenario_to_msg(s, 0, T0_NS, fs, spec.seed, str(spec.scenario_data.get("case", "stiff-300")))
     writer.write(scenario_topic, serialize_message(m), T0_NS)
     monitor = Monitor.for_simulator(sim)
     events, found = [], []
