@@ -2,9 +2,9 @@
 
 Chunk <-> VibrationChunk (:func:`chunk_to_msg`, :func:`msg_to_arrays`; one published channel of
 a step: :func:`channel_chunk`, :func:`channel_to_msg`), the latched Scenario
-(:func:`scenario_to_msg`), GroundTruthEvent (:func:`event_to_msg`) and Detection
-(:func:`detection_to_msg`). Every ROS-side producer (the simulator node, the sweep's bags)
-builds its messages here, so they agree field for field.
+(:func:`scenario_to_msg`), Spectrum (:func:`spectra_to_msgs`), GroundTruthEvent
+(:func:`event_to_msg`) and Detection (:func:`detection_to_msg`). Every ROS-side producer (the
+nodes, the sweep's bags) builds its messages here, so they agree field for field.
 
 A *chunk-like* object has ``first_sample_index`` (int), ``fs_hz`` (float),
 ``names`` and ``units`` (sequences of str) and ``data`` (array of shape
@@ -31,6 +31,7 @@ __all__ = [
     "channel_chunk",
     "channel_to_msg",
     "scenario_to_msg",
+    "spectra_to_msgs",
     "msg_to_arrays",
     "ChunkArrays",
     "sample_time_ns",
@@ -194,6 +195,53 @@ def scenario_to_msg(
     msg.scenario_file = scenario_file
     msg.parameters_json = json.dumps(s.to_dict(), sort_keys=True)
     return msg
+
+
+def _spectrum(c, kind, band_type, freqs, levels, quantity, stamp_ns, frame_id, measured=True):
+    from rollnoise_interfaces.msg import Spectrum
+
+    m = Spectrum()
+    ns_to_stamp(stamp_ns, m.header.stamp)
+    m.header.frame_id = frame_id
+    m.channel = c.name
+    m.kind = kind
+    m.band_type = band_type
+    m.frequencies = fill_float64(freqs)
+    m.levels = fill_float64(levels)
+    m.reference = float(c.reference)
+    m.reference_unit = c.reference_unit
+    m.quantity = quantity
+    if measured:
+        m.averages = int(c.averages)
+        m.first_sample_index = int(c.first_sample_index)
+        m.last_sample_index = int(c.last_sample_index)
+    return m
+
+
+def spectra_to_msgs(c, stamp_ns: int, fd_stamp_ns: int, frame_id: str) -> list:
+    """The ``rollnoise_interfaces/msg/Spectrum`` messages of one channel's spectra ``c``
+    (:class:`rollnoise_ros.averaging.ChannelSpectra`), in the frame of its chunks: the measured
+    narrowband PSD and, once complete, 1/3-octave band levels (stamped ``stamp_ns``, the time of
+    the average's last sample); with an FD prediction also its narrowband PSD and band levels
+    (stamped ``fd_stamp_ns``, no sample range) and the measured minus predicted band levels."""
+    from rollnoise_core.spectra import nominal
+    from rollnoise_interfaces.msg import Spectrum
+
+    narrow, third = Spectrum.BAND_NARROWBAND, Spectrum.BAND_THIRD_OCTAVE
+    measured = Spectrum.KIND_MEASURED
+    out = [_spectrum(c, measured, narrow, c.freqs, c.measured_psd_db, "psd", stamp_ns, frame_id)]
+    bands = nominal(c.centres)
+    if c.measured_band_db is not None:
+        out.append(_spectrum(c, measured, third, bands, c.measured_band_db, "band_level", stamp_ns, frame_id))
+    if c.fd_band_db is not None:
+        fd = Spectrum.KIND_FD_PREDICTION
+        out += [
+            _spectrum(c, fd, narrow, c.freqs, c.fd_psd_db, "psd", fd_stamp_ns, frame_id, False),
+            _spectrum(c, fd, third, bands, c.fd_band_db, "band_level", fd_stamp_ns, frame_id, False),
+            _spectrum(c, Spectrum.KIND_TD_MINUS_FD, third, bands, c.td_minus_fd_db, "band_level_difference",
+                      stamp_ns, frame_id),
+        ]  # fmt: skip
+    return out
 
 
 def msg_to_arrays(msg) -> ChunkArrays:

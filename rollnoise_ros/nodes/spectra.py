@@ -29,13 +29,12 @@ rosenv.start_node("spectra")  # before rclpy is imported
 import json  # noqa: E402
 import time  # noqa: E402
 
-from rollnoise_core import spectra  # noqa: E402
 from rollnoise_core.scenario import Scenario  # noqa: E402
 from rollnoise_interfaces.msg import Scenario as ScenarioMsg  # noqa: E402
 from rollnoise_interfaces.msg import Spectrum, VibrationChunk  # noqa: E402
 from rollnoise_ros import topics as T  # noqa: E402
 from rollnoise_ros.averaging import FDPredictions, SpectraBook, channel_spectra  # noqa: E402
-from rollnoise_ros.convert import fill_float64, msg_to_arrays, ns_to_stamp, sample_time_ns  # noqa: E402
+from rollnoise_ros.convert import msg_to_arrays, sample_time_ns, spectra_to_msgs  # noqa: E402
 from rollnoise_ros.nodes.base import RollnoiseNode, Status, UsageError, run  # noqa: E402
 from rollnoise_ros.params import Param  # noqa: E402
 from rollnoise_ros.stats import Intake  # noqa: E402
@@ -225,24 +224,6 @@ class SpectraNode(RollnoiseNode):
             self.get_logger().warning(text)
 
     # ------------------------------------------------------------------ output
-    def _msg(self, c, kind, band_type, freqs, levels, quantity, stamp_ns, measured=True) -> Spectrum:
-        m = Spectrum()
-        ns_to_stamp(stamp_ns, m.header.stamp)
-        m.header.frame_id = self._frames.get(c.name, T.TRACK_FRAME)
-        m.channel = c.name
-        m.kind = kind
-        m.band_type = band_type
-        m.frequencies = fill_float64(freqs)
-        m.levels = fill_float64(levels)
-        m.reference = float(c.reference)
-        m.reference_unit = c.reference_unit
-        m.quantity = quantity
-        if measured:
-            m.averages = int(c.averages)
-            m.first_sample_index = int(c.first_sample_index)
-            m.last_sample_index = int(c.last_sample_index)
-        return m
-
     def _publish(self):
         now_ns = self.get_clock().now().nanoseconds
         tau = self.p["tau_segments"] if self.p["averaging"] == "exponential" else None
@@ -258,45 +239,7 @@ class SpectraNode(RollnoiseNode):
             self._last[name] = state
             stamp0, first0, fs = self._ref[name]
             stamp = sample_time_ns(stamp0, ch.last_index - first0, fs)
-            out = [
-                self._msg(
-                    c,
-                    Spectrum.KIND_MEASURED,
-                    Spectrum.BAND_NARROWBAND,
-                    c.freqs,
-                    c.measured_psd_db,
-                    "psd",
-                    stamp,
-                )
-            ]
-            bands = spectra.nominal(c.centres)
-            if c.measured_band_db is not None:
-                out.append(
-                    self._msg(
-                        c,
-                        Spectrum.KIND_MEASURED,
-                        Spectrum.BAND_THIRD_OCTAVE,
-                        bands,
-                        c.measured_band_db,
-                        "band_level",
-                        stamp,
-                    )
-                )
-            if c.fd_band_db is not None:
-                fd, third = Spectrum.KIND_FD_PREDICTION, Spectrum.BAND_THIRD_OCTAVE
-                out += [
-                    self._msg(c, fd, Spectrum.BAND_NARROWBAND, c.freqs, c.fd_psd_db, "psd", now_ns, False),
-                    self._msg(c, fd, third, bands, c.fd_band_db, "band_level", now_ns, False),
-                    self._msg(
-                        c,
-                        Spectrum.KIND_TD_MINUS_FD,
-                        third,
-                        bands,
-                        c.td_minus_fd_db,
-                        "band_level_difference",
-                        stamp,
-                    ),
-                ]
+            out = spectra_to_msgs(c, stamp, now_ns, self._frames.get(name, T.TRACK_FRAME))
             for m in out:
                 self.pub.publish(m)
             self.published += len(out)

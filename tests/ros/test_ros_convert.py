@@ -160,3 +160,43 @@ def test_channel_to_msg_takes_the_channel_from_its_stream_with_the_rep103_sign()
     m = channel_to_msg(trackside, wheel, streams, t0, "trackside_s1")
     want = chunk_to_msg(one, sample_time_ns(t0, 100, 12800.0), frame_id="trackside_s1")
     assert m == want and m.header.frame_id == "trackside_s1" and list(m.data) == list(-side.data[0])
+
+
+def test_spectra_to_msgs_one_publication_of_a_channel():
+    import dataclasses
+
+    from rollnoise_core import spectra
+    from rollnoise_interfaces.msg import Spectrum
+    from rollnoise_ros.averaging import ChannelSpectra
+    from rollnoise_ros.convert import spectra_to_msgs
+
+    freqs, centres = np.arange(1.0, 9.0), spectra.third_octave_centres(50.0, 200.0)
+    c = ChannelSpectra(
+        "wheelset_0/rail_acceleration", 1e-6, "m/s^2", 12, 4, 49155, freqs, freqs + 0.5, centres
+    )
+    (psd,) = spectra_to_msgs(c, 5_000_000_001, 7, "wheelset_0")  # before the first complete bands
+    assert (psd.kind, psd.band_type, psd.quantity) == (
+        Spectrum.KIND_MEASURED,
+        Spectrum.BAND_NARROWBAND,
+        "psd",
+    )
+    assert (psd.header.stamp.sec, psd.header.stamp.nanosec, psd.header.frame_id) == (5, 1, "wheelset_0")
+    assert (psd.averages, psd.first_sample_index, psd.last_sample_index) == (12, 4, 49155)
+    assert list(psd.frequencies) == list(freqs) and list(psd.levels) == list(freqs + 0.5)
+    assert (psd.channel, psd.reference, psd.reference_unit) == (c.name, 1e-6, "m/s^2")
+    bands = centres * 0 + 60.0
+    full = dataclasses.replace(c, measured_band_db=bands, fd_model="paper", fd_psd_db=freqs,
+                               fd_band_db=bands - 1.0, td_minus_fd_db=bands * 0 + 1.0)  # fmt: skip
+    msgs = spectra_to_msgs(full, 5_000_000_001, 7, "wheelset_0")
+    assert [(m.kind, m.band_type, m.quantity) for m in msgs] == [
+        (Spectrum.KIND_MEASURED, Spectrum.BAND_NARROWBAND, "psd"),
+        (Spectrum.KIND_MEASURED, Spectrum.BAND_THIRD_OCTAVE, "band_level"),
+        (Spectrum.KIND_FD_PREDICTION, Spectrum.BAND_NARROWBAND, "psd"),
+        (Spectrum.KIND_FD_PREDICTION, Spectrum.BAND_THIRD_OCTAVE, "band_level"),
+        (Spectrum.KIND_TD_MINUS_FD, Spectrum.BAND_THIRD_OCTAVE, "band_level_difference"),
+    ]
+    assert [m.header.stamp.nanosec for m in msgs] == [1, 1, 7, 7, 1]  # the FD: the publication time
+    assert [m.averages for m in msgs] == [12, 12, 0, 0, 12]  # the FD has no sample range
+    assert list(msgs[1].frequencies) == list(spectra.nominal(centres)) and list(msgs[3].levels) == list(
+        bands - 1
+    )
