@@ -119,15 +119,20 @@ def sweep(tmp: Path, env) -> dict:
     out = tmp / "sweep-out"
     _run(["rollnoise", "sweep", spec, "--out", out, "--workers", "1"], env=env)
     table = pq.read_table(out / "manifest.parquet").to_pylist()
-    rows = []
-    for row in table:
-        rows.append({k: v for k, v in row.items() if not any(s in k for s in VOLATILE)})
-    rows.sort(key=lambda r: json.dumps(r, sort_keys=True, default=str))
-    return {"rows": hashlib.sha256(json.dumps(rows, sort_keys=True, default=str).encode()).hexdigest()[:20],
-            "n": len(rows)}  # fmt: skip
+    rows = [{k: v for k, v in row.items() if not any(s in k for s in VOLATILE)} for row in table]
+    rows.sort(key=lambda r: str(r.get("run_id")))
+    return {"rows": json.loads(json.dumps(rows, default=str)), "n": len(rows)}
 
 
-def collect(with_ros: bool) -> dict:
+def _same_rows(a: list, b: list) -> list[str]:
+    """Columns whose values differ between two manifests' rows, on the columns both have (a
+    restructure may add columns)."""
+    if len(a) != len(b):
+        return ["number of rows"]
+    return sorted({k for ra, rb in zip(a, b, strict=True) for k in set(ra) & set(rb) if ra[k] != rb[k]})
+
+
+def collect(with_ros: bool, only=None) -> dict:
     env = dict(os.environ)
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     env.setdefault("ROS_DOMAIN_ID", "177")
@@ -140,6 +145,8 @@ def collect(with_ros: bool) -> dict:
         if with_ros:
             runs |= {f"up/{name}": (up, tmp, name, env) for name in UP_EXAMPLES}
         for key, (fn, *args) in runs.items():
+            if only is not None and key not in only:
+                continue
             try:
                 res[key] = fn(*args)
             except SystemExit as exc:  # a failed command: reported, the others still run
@@ -154,20 +161,26 @@ def main(argv=None) -> int:
     g.add_argument("--save", help="write the digests to this JSON file")
     g.add_argument("--compare", help="compare with digests saved by --save")
     ap.add_argument("--no-ros", action="store_true", help="leave out the ROS runs (rollnoise up)")
+    ap.add_argument("--only", help="comma-separated outputs to collect (e.g. sweep,up/coach); --save merges")
     a = ap.parse_args(argv)
-    res = collect(not a.no_ros)
+    res = collect(not a.no_ros, a.only.split(",") if a.only else None)
     if a.save:
+        old = json.loads(Path(a.save).read_text()) if a.only and Path(a.save).exists() else {}
+        res = old | res
         Path(a.save).write_text(json.dumps(res, indent=1, sort_keys=True) + "\n")
         print(f"saved {len(res)} outputs to {a.save}")
         return 0
     ref = json.loads(Path(a.compare).read_text())
     bad = 0
-    for key in sorted(set(ref) | set(res)):
+    for key in sorted(set(res) if a.only else set(ref) | set(res)):
         if key not in res or key not in ref:
             print(f"{key}: {'missing now' if key not in res else 'new'}")
             continue
         a_, b_ = ref[key], res[key]
-        diff = sorted(k for k in set(a_) | set(b_) if a_.get(k) != b_.get(k)) if isinstance(a_, dict) else []
+        if key == "sweep" and "rows" in a_ and "rows" in b_:
+            diff = _same_rows(a_["rows"], b_["rows"])
+        else:
+            diff = sorted(k for k in set(a_) | set(b_) if a_.get(k) != b_.get(k))
         bad += bool(diff)
         print(f"{key}: {'same' if not diff else 'DIFFERENT: ' + ', '.join(map(str, diff[:8]))}")
     print(f"{len(ref)} outputs compared, {bad} different")

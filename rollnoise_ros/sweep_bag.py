@@ -19,12 +19,10 @@ of a span is the span's index in the run. The bag's custom data holds the run id
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
-from rollnoise_core.chunk import Chunk
 from rollnoise_core.runwriter import RunInfo, RunOutput
-from rollnoise_ros import rosenv
+from rollnoise_ros import convert, rosenv
 from rollnoise_ros import topics as T
 
 T0_NS = 946_684_800 * 10**9  # 2000-01-01T00:00:00Z: stamp of sample 0 of every run
@@ -43,35 +41,6 @@ def available() -> BagRunWriter | None:
     except ImportError:
         return None
     return BagRunWriter()
-
-
-def scenario_msg(
-    scenario, case: str, seed: int, fs_hz: float, stamp_ns: int, frame_id: str, valid_from: int = 0
-):
-    """The rollnoise_interfaces/msg/Scenario of ``scenario`` (a rollnoise_core.Scenario) as the
-    simulator node publishes it: ``case`` its case name, ``seed`` the roughness seed, ``fs_hz``
-    the sample rate, ``stamp_ns`` the time of sample ``valid_from``, ``frame_id`` the track
-    frame; ``parameters_json`` is the full scenario (``Scenario.to_dict()``)."""
-    from rollnoise_interfaces.msg import Scenario as ScenarioMsg
-    from rollnoise_ros.convert import ns_to_stamp
-
-    s = scenario
-    m = ScenarioMsg()
-    ns_to_stamp(stamp_ns, m.header.stamp)
-    m.header.frame_id = frame_id
-    m.case_name = str(case)
-    m.speed_mps = float(s.speed_mps)
-    m.pad_stiffness_npm = float(s.track.pad.stiffness_npm)
-    m.roughness_offset_db = float(s.roughness_offset_db)
-    m.seed = int(seed)
-    m.fs_hz = float(fs_hz)
-    m.valid_from_sample_index = int(valid_from)
-    m.wheelset_offsets_m = [float(w.offset_m) for w in s.wheelsets]
-    m.sensor_names = [sn.name for sn in s.sensors]
-    m.sensor_x_m = [float(sn.x_m) for sn in s.sensors]
-    m.measurement_names = [x.name for x in s.measurements]
-    m.parameters_json = json.dumps(s.to_dict(), sort_keys=True)
-    return m
 
 
 class BagRunWriter:
@@ -105,23 +74,18 @@ class _BagRun:
             self.writer.add_topic(T.absolute(ch.topic), T.VIBRATION_CHUNK_TYPE, chunk_qos)
         topic = T.absolute(T.SCENARIO_TOPIC)
         self.writer.add_topic(topic, T.SCENARIO_TYPE, [qos_to_dict(T.qos("scenario"))])
-        m = scenario_msg(run.scenario, run.case, run.seed, sim.fs, T0_NS, T.TRACK_FRAME)
+        m = convert.scenario_to_msg(run.scenario, 0, T0_NS, sim.fs, run.seed, run.case, T.TRACK_FRAME)
         self.writer.write(topic, serialize_message(m), T0_NS)
         self.seq = 0
 
     def write(self, span) -> None:
-        from rollnoise_ros.convert import chunk_to_msg, sample_time_ns
-
-        c, streams = span.chunk, span.streams
         for ch in self.specs:
-            src = c if not ch.stream else streams.get(ch.stream)
-            if src is None:  # a stream that completed nothing in this span
+            one = convert.channel_chunk(ch, span.chunk, span.streams)  # the node's channel, signs
+            if one is None:  # a stream that completed nothing in this span
                 continue
-            row = src[ch.core_channel] * ch.quantity.sign
-            view = Chunk(src.first_sample_index, src.fs_hz, (ch.name,), (ch.quantity.unit,), row[None, :])
-            stamp = sample_time_ns(T0_NS, src.first_sample_index, src.fs_hz)
-            log = sample_time_ns(T0_NS, src.first_sample_index + src.n_samples, src.fs_hz)
-            msg = chunk_to_msg(view, stamp, frame_id=ch.frame)
+            stamp = convert.sample_time_ns(T0_NS, one.first_sample_index, one.fs_hz)
+            log = convert.sample_time_ns(T0_NS, one.first_sample_index + one.n_samples, one.fs_hz)
+            msg = convert.chunk_to_msg(one, stamp, frame_id=ch.frame)
             self.writer.write(T.absolute(ch.topic), self.serialize(msg), log, sequence=self.seq)
         self.seq += 1
 
