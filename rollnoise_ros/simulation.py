@@ -19,7 +19,8 @@ import math
 import time
 
 from rollnoise_core import scenario_file, train
-from rollnoise_core.microphone import MicrophonePosition, MicrophoneStream, start_position
+from rollnoise_core.microphone import MicrophonePosition, start_position
+from rollnoise_core.runs import MicrophoneStream
 from rollnoise_core.scenario import from_parameters
 from rollnoise_core.timedomain import DEFAULT_RAMP_S, Simulator
 from rollnoise_ros import preparer
@@ -237,7 +238,7 @@ class SimulatorRun:
     names set on the command line; ValueError with one line for a bad scenario).
 
     Builds the scenario, the :class:`~rollnoise_core.timedomain.Simulator` (with
-    ``microphone``: the :class:`~rollnoise_core.microphone.MicrophoneStream` riding on it, the
+    ``microphone``: the :class:`~rollnoise_core.runs.MicrophoneStream` riding on it, the
     train started before the microphone's rail window), warms the numba kernels up on a
     throwaway copy (a process's first step compiles or loads them, seconds: the paced stream
     starts warm), and makes what the node drives: :attr:`source` (the simulator, or it with

@@ -47,7 +47,7 @@ EVENTS_KEPT = 100000  # ground-truth events listed in GroundTruth.kept (all are 
 
 
 class WithMicrophone:
-    """A simulator with a :class:`rollnoise_core.microphone.MicrophoneStream` riding on it, as
+    """A simulator with a :class:`rollnoise_core.runs.MicrophoneStream` riding on it, as
     one source: changes are checked and applied on both, ``prepare`` is the simulator's (the
     far rail's simulator loads the same table), and each span gets the pressure samples the
     microphone completed as stream ``stream`` (none while its delay fills)."""

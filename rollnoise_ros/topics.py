@@ -82,7 +82,7 @@ class ChannelSpec(NamedTuple):
     ``name`` is the channel name in the messages and the topic relative to the namespace:
     ``wheelset_<k>/<quantity>``, ``trackside/<sensor>/<quantity>`` or ``measured/<name>``.
     ``stream`` is the core stream it comes from (``""``: ``Simulator.step``, else a key of
-    ``Simulator.take_streams``) and ``core_name`` its channel there; ``frame`` the TF frame
+    ``Span.streams``) and ``core_name`` its channel there; ``frame`` the TF frame
     it is measured in (without the node's ``frame_prefix``).
     """
 

@@ -110,18 +110,24 @@ def test_the_acoustics_are_fed_and_never_build_a_simulator():
 
 def test_one_drive_loop():
     """Only the simulator steps its engine and takes its stages' output (``_step``,
-    ``_take_streams``, ``_take_events``); everyone else calls Simulator.advance or .spans."""
-    names = {"_step", "_take_streams", "_take_events", "take_streams", "take_events"}
+    ``_take_streams``, ``_take_events``, and the deprecated public names); everyone else calls
+    Simulator.advance or Simulator.spans."""
+    taking = {"_take_streams", "_take_events", "take_streams", "take_events"}
+
+    def is_simulator(node) -> bool:  # sim.x, near.x, self.sim.x, self.far.sim.x ...
+        name = node.id if isinstance(node, ast.Name) else getattr(node, "attr", "")
+        return name in ("sim", "near", "far", "simulator")
+
     users = set()
     for p in _sources(CORE, ROS, ROOT / "benchmarks", ROOT / "tests", ROOT / "docs"):
-        if p.name == "test_structure.py":  # it calls the deprecated methods on purpose
+        if p.name in ("test_structure.py", "timedomain.py"):  # the definitions; the deprecation test
             continue
         for n in ast.walk(ast.parse(p.read_text())):
-            if isinstance(n, ast.Attribute) and n.attr in names:
-                users.add(str(p.relative_to(ROOT)))
-            if isinstance(n, ast.Attribute) and n.attr == "step" and getattr(n.value, "id", "") == "sim":
-                users.add(str(p.relative_to(ROOT)))
-    assert users == {"rollnoise_core/timedomain.py"}
+            if isinstance(n, ast.Attribute) and (
+                n.attr in taking or (n.attr in ("step", "_step") and is_simulator(n.value))
+            ):
+                users.add(f"{p.relative_to(ROOT)}: {n.attr}")
+    assert users == set()
 
 
 @pytest.mark.parametrize("tree", [CORE, ROS, ROOT / "benchmarks"], ids=lambda p: p.name)

@@ -24,7 +24,7 @@ defects in the scenario, every ground-truth event (``Span.events``: each impact 
 flat, each passage over a joint, entry into and exit from a corrugated span) is published on
 ``ground_truth`` (``rollnoise_interfaces/msg/GroundTruthEvent``, stamped at its sample, in the
 ``track`` frame) right after the chunk that holds its sample. With ``microphone:=true`` a
-virtual microphone (:class:`rollnoise_core.microphone.MicrophoneStream`: the wheels as moving
+virtual microphone (:class:`rollnoise_core.runs.MicrophoneStream`: the wheels as moving
 sources, the rail and sleepers as a line, with a second simulator for the far rail) streams
 ``microphone/pressure``, ``microphone/pressure_rail`` and ``microphone/pressure_wheel`` [Pa] at
 its stage rate, in the fixed frame ``microphone`` (``/tf_static``); the train then starts where
