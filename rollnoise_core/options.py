@@ -103,14 +103,12 @@ OPTIONS: dict[str, Option] = {
             "paper case <soft|stiff>-<km/h> the scenario is based on",
             choices=_cases,
         ),
-        Option(
-            "speed_kmh", float, None, "train speed (default: the case's)", "km/h", 0.0, 540.0, lo_open=True
-        ),
+        Option("speed_kmh", float, None, "train speed", "km/h", 0.0, 540.0, lo_open=True),
         Option(
             "pad_stiffness_npm",
             float,
             None,
-            "rail pad stiffness (default: the case's)",
+            "rail pad stiffness",
             "N/m",
             *Pad.stiffness_range_npm,
         ),
@@ -123,7 +121,7 @@ OPTIONS: dict[str, Option] = {
             -60.0,
             40.0,
         ),
-        Option("preload_n", float, None, "static wheel load (default: the case's)", "N", 1e3, 5e5),
+        Option("preload_n", float, None, "static wheel load", "N", 1e3, 5e5),
         Option("train", str, "wheelset", "the wheelsets on the rail: a train preset", choices=_trains),
         Option("seed", int, 0, "seed of the random roughness realisation", "", 0, 2**63 - 1),
         Option("fs_hz", float, 25600.0, "sampling rate", "Hz", 4000.0, 409600.0),
@@ -135,6 +133,11 @@ OPTIONS: dict[str, Option] = {
         Option("duration_s", float, 10.0, "simulated time to stream; 0 = until stopped", "s", 0.0, 1e7),
     )
 }
+
+
+#: the options a scenario file gives at its top level (rollnoise_core.scenario_file), and which a
+#: sweep may vary (its parameters reach them through the scenario)
+SCENARIO_KEYS = ("case", "speed_kmh", "pad_stiffness_npm", "roughness_offset_db", "preload_n")
 
 
 def check(name: str, value, label: str | None = None):

@@ -35,24 +35,14 @@ from __future__ import annotations
 import dataclasses
 from pathlib import Path
 
+from . import options, validate, yamlio
 from . import train as train_mod
-from . import validate, yamlio
 from .defects import DEFECT_CLASSES
-from .scenario import CASE_NAMES, Scenario, from_parameters
+from .scenario import Scenario, from_parameters
 from .sensors import Measurement, TracksideSensor
 
-TOP_KEYS = (
-    "case",
-    "name",
-    "speed_kmh",
-    "pad_stiffness_npm",
-    "roughness_offset_db",
-    "preload_n",
-    "train",
-    "sensors",
-    "measurements",
-    "defects",
-)
+#: the top-level keys: the options spec's scenario options (checked by it), and the file's own
+TOP_KEYS = (*options.SCENARIO_KEYS, "name", "train", "sensors", "measurements", "defects")
 WHEELSET_KEYS = ("offset_m", "preload_n")
 SENSOR_KEYS = ("name", "x_m", "shear_gauges_m")
 MEASUREMENT_KEYS = ("name", "channel", "fs_hz", "noise_density", "full_scale", "bits", "seed")
@@ -94,9 +84,9 @@ def parse(data, source: str = "scenario", default_name: str = "custom") -> Scena
     """The Scenario of an already loaded mapping (``source`` names it in errors)."""
     top = _keys(source, data, TOP_KEYS)
     try:
+        for key in options.SCENARIO_KEYS:  # the same one-line errors as every other surface
+            options.check(key, top.get(key, options.OPTIONS[key].default))
         case = top.get("case", "stiff-300")
-        if case not in CASE_NAMES:
-            raise ScenarioFileError(f"{source}: case = {case!r}: must be one of {', '.join(CASE_NAMES)}")
         s = from_parameters(
             case, top.get("speed_kmh"), top.get("pad_stiffness_npm"), top.get("roughness_offset_db")
         )

@@ -17,6 +17,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
+from rollnoise_core import options
+
 __all__ = ["Param", "ParamError", "check_value", "describe_range", "format_params"]
 
 _TYPE_NAME = {bool: "bool", int: "integer", float: "double", str: "string", list: "string array"}
@@ -44,6 +46,21 @@ class Param:
     choices: Sequence[str] | None = None
     read_only: bool = True
     unit: str = ""
+    #: the rollnoise_core.options option this parameter is generated from (its check applies)
+    option: str | None = None
+    #: 0 stands for "not given" (the case's or the file's value) beside the option's range
+    zero_keeps: bool = False
+
+    @classmethod
+    def of(cls, name: str, note: str = "", default=None, read_only: bool = True, zero_keeps: bool = False):
+        """The parameter of the option ``name`` (rollnoise_core.options.OPTIONS): its type, range,
+        unit and help, with ``note`` added to the help; ``default`` when the option has none
+        (a ROS parameter needs a value), ``zero_keeps``: 0 means the case's value."""
+        o = options.OPTIONS[name]
+        value = o.default if default is None else default
+        text = o.help[:1].upper() + o.help[1:] + (f"; {note}" if note else "")
+        lo = 0.0 if zero_keeps else o.lo
+        return cls(name, value, text, o.type, lo, o.hi, o.allowed(), read_only, o.unit, name, zero_keeps)
 
     def __post_init__(self):
         if self.type is None:
@@ -113,10 +130,19 @@ def _fmt(v: Any) -> str:
 
 
 def check_value(p: Param, value: Any) -> Any:
-    """Validate (and coerce int -> float) one value; raise ParamError with a one-line text."""
+    """Validate (and coerce int -> float) one value; raise ParamError with a one-line text: the
+    option's own (rollnoise_core.options, the same on every surface) for a parameter generated
+    from one."""
     t = p.type
     if t is float and isinstance(value, int) and not isinstance(value, bool):
         value = float(value)
+    if p.option is not None and isinstance(value, t) and not (t in (int, float) and isinstance(value, bool)):
+        if p.zero_keeps and value == 0:
+            return value
+        try:
+            return options.OPTIONS[p.option].check(value)
+        except ValueError as exc:
+            raise ParamError(str(exc)) from None
     ok_type = isinstance(value, t) and not (t in (int, float) and isinstance(value, bool))
     if t is list:
         ok_type = isinstance(value, (list, tuple)) and all(isinstance(x, str) for x in value)

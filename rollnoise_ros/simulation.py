@@ -37,55 +37,25 @@ __all__ = ["PARAMS", "RUNTIME_PARAMS", "SimulatorRun", "load_base", "scenario_fr
 RUNTIME_PARAMS = ("speed_kmh", "pad_stiffness_npm", "roughness_offset_db")
 
 PARAMS = [
-    Param(
-        "case",
-        "stiff-300",
-        "Paper case <soft|stiff>-<speed km/h> the scenario is based on "
-        "(soft pads 100 MN/m, stiff 1000 MN/m), e.g. stiff-300",
+    Param.of("case", "soft pads 100 MN/m, stiff 1000 MN/m"),
+    Param.of("speed_kmh", "0 = the case's; changeable at run time", 0.0, read_only=False, zero_keeps=True),
+    Param.of(
+        "pad_stiffness_npm", "0 = the case's; changeable at run time", 0.0, read_only=False, zero_keeps=True
     ),
-    Param(
-        "speed_kmh",
-        0.0,
-        "Train speed; 0 = the case's speed; changeable at run time",
-        lo=0.0,
-        hi=540.0,
-        unit="km/h",
-        read_only=False,
-    ),
-    Param(
-        "pad_stiffness_npm",
-        0.0,
-        "Rail pad stiffness; 0 = the case's; changeable at run time",
-        lo=0.0,
-        hi=1e11,
-        unit="N/m",
-        read_only=False,
-    ),
-    Param(
-        "roughness_offset_db",
-        -10.0,
-        "Rail roughness relative to the ISO 3095 limit (the paper: -10 dB); changeable at run time",
-        lo=-60.0,
-        hi=40.0,
-        unit="dB",
-        read_only=False,
-    ),
+    Param.of("roughness_offset_db", "the paper: -10 dB; changeable at run time", -10.0, read_only=False),
     Param(
         "scenario_file",
         "",
         "YAML scenario file (train, sensors, measurements; docs/scenarios.md) instead of case and "
         "train; the runtime parameters apply on top (0 = the file's speed and pad stiffness)",
     ),
-    Param(
+    Param.of(
         "train",
-        "wheelset",
-        "Wheelsets on the rail: a rollnoise_core.train preset (wheelset = the case's single "
-        "wheelset); every wheelset gets its own topics wheelset_<k>/...",
-        choices=train.PRESETS,
+        "wheelset = the case's single wheelset; every wheelset gets its own topics wheelset_<k>/...",
     ),
-    Param("seed", 0, "Seed of the random roughness realisation", lo=0, hi=2**63 - 1),
-    Param("fs_hz", 25600.0, "Sampling rate of the stream", lo=4000.0, hi=409600.0, unit="Hz"),
-    Param("chunk_size", 1024, "Samples per published chunk", lo=16, hi=65536, unit="samples"),
+    Param.of("seed"),
+    Param.of("fs_hz", "of the stream"),
+    Param.of("chunk_size", "per published chunk"),
     Param(
         "pacing",
         "realtime",
@@ -95,14 +65,7 @@ PARAMS = [
         choices=PACINGS,
     ),
     Param("rate_factor", 1.0, "Speed-up over real time for pacing factor", lo=0.01, hi=1000.0),
-    Param(
-        "duration_s",
-        0.0,
-        "Simulated time to stream, rounded up to whole chunks; 0 = until stopped",
-        lo=0.0,
-        hi=1e9,
-        unit="s",
-    ),
+    Param.of("duration_s", "rounded up to whole chunks", 0.0),
     Param("publish_clock", False, "Publish /clock (sim time = time of each chunk's first sample)"),
     Param(
         "frame_prefix",

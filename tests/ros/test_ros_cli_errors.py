@@ -40,17 +40,17 @@ def run(exe, *params, extra=()):
         (
             "simulator",
             "case:=foo",
-            "case = 'foo': must be <soft|stiff>-<speed km/h>, e.g. soft-200, soft-300",
+            "case = 'foo': must be one of 'soft-200', 'soft-300'",  # the options spec's line
         ),
         (
             "simulator",
             "speed_kmh:=-5.0",
-            "parameter 'speed_kmh' = -5.0 is out of range; accepted: 0.0 .. 540.0 [km/h]",
+            "speed_kmh = -5: must be in (0, 540] km/h",
         ),
         (
             "simulator",
             "chunk_size:=0",
-            "parameter 'chunk_size' = 0 is out of range; accepted: 16 .. 65536 [samples]",
+            "chunk_size = 0: must be an integer in [16, 65536]",
         ),
         (
             "simulator",
@@ -65,7 +65,7 @@ def run(exe, *params, extra=()):
         (
             "simulator",
             "roughness_offset_db:=99.0",
-            "parameter 'roughness_offset_db' = 99.0 is out of range; accepted: -60.0 .. 40.0 [dB]",
+            "roughness_offset_db = 99: must be in [-60, 40] dB",
         ),
         (
             "simulator",
@@ -75,8 +75,7 @@ def run(exe, *params, extra=()):
         (
             "simulator",
             "train:=tram",
-            "parameter 'train' = 'tram' is out of range; accepted: one of 'wheelset', 'bogie', 'coach', "
-            "'short-train'",
+            "train = 'tram': must be one of 'wheelset', 'bogie', 'coach', 'short-train'",
         ),
         (
             "simulator",
@@ -86,7 +85,7 @@ def run(exe, *params, extra=()):
         (
             "simulator",
             "seed:=-1",
-            "parameter 'seed' = -1 is out of range; accepted: 0 .. 9223372036854775807",
+            "seed = -1: must be an integer in [0, 9223372036854775807]",
         ),
         (
             "spectra",
