@@ -25,6 +25,7 @@ from .chunk import Chunk
 from .microphone import MicrophonePosition, MicrophoneStage, start_position
 from .scenario import Scenario
 from .soundpower import VelocityBands, velocity_bands_from_psd
+from .stages import Stage
 from .timedomain import Simulator
 
 
@@ -67,14 +68,16 @@ class FarRail:
         return self.sim.advance(near_chunk.n_samples).chunk
 
 
-class MicrophoneStream:
+class MicrophoneStream(Stage):
     """A microphone beside a running simulator, stepped with it (the ROS simulator node's
     microphone): a :class:`~rollnoise_core.microphone.MicrophoneStage` and, with ``rails = 2``,
-    the :class:`FarRail`, as :func:`record_passby` runs them.
+    the :class:`FarRail`, as :func:`record_passby` runs them; a
+    :class:`~rollnoise_core.stages.Stage`.
 
     ``push(chunk)`` takes the near rail's chunk (``sim.advance(n).chunk``) and returns the
-    pressure samples completed (channels of :data:`rollnoise_core.microphone.CHANNELS`, Pa, at
-    :attr:`fs`). Runtime changes of the speed and the roughness level go to the far rail too
+    pressure samples completed (a list of at most one Chunk with the channels of
+    :data:`rollnoise_core.microphone.CHANNELS`, Pa, at :attr:`fs`; empty while the propagation
+    delay fills). Runtime changes of the speed and the roughness level go to the far rail too
     (:meth:`set_scenario`; the wheels' radiation filter keeps the mode-family shares of the first
     scenario); the track cannot change (the rail table is built for it: :meth:`check`)."""
 
@@ -99,9 +102,10 @@ class MicrophoneStream:
         if self.far is not None:
             self.far.set_scenario(new)
 
-    def push(self, chunk: Chunk) -> Chunk:
+    def push(self, chunk: Chunk) -> list[Chunk]:
         chunks = [chunk] if self.far is None else [chunk, self.far.follow(chunk)]
-        return self.stage.push(chunks)
+        out = self.stage.push(chunks)
+        return [out] if out.n_samples else []
 
 
 @dataclass(frozen=True)

@@ -11,10 +11,11 @@ the input is cut. :meth:`Stage.process` is the generator form over an iterable o
     for out in chain.process(span.chunk for span in sim.spans(n, 4096)):
         ...
 
-The stages of the package follow it: the measurement chains (rollnoise_core.sensors), the
-microphone beside a simulator (rollnoise_core.runs.MicrophoneStream). The trackside sensors
-(rollnoise_core.trackside) are fed inside the engine's loop with its rows, and the detectors
-(rollnoise_core.monitoring) take chunks and return detections rather than chunks.
+The stages of the package follow it: the measurement chains
+(rollnoise_core.sensors.MeasurementChain) and the microphone beside a simulator
+(rollnoise_core.runs.MicrophoneStream). The trackside sensors (rollnoise_core.trackside) are
+fed inside the engine's loop with its rows, and the detectors (rollnoise_core.monitoring) take
+chunks and return detections rather than chunks.
 """
 
 from __future__ import annotations

@@ -70,9 +70,9 @@ class WithMicrophone:
     def advance(self, n: int):
         span = self.sim.advance(n)
         pressure = self.mic.push(span.chunk)
-        if not pressure.n_samples:
+        if not pressure:
             return span
-        return dataclasses.replace(span, streams={**span.streams, self.stream: pressure})
+        return dataclasses.replace(span, streams={**span.streams, self.stream: pressure[0]})
 
 
 class GroundTruth:

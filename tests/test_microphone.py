@@ -366,8 +366,8 @@ def test_microphone_stream_rides_on_a_simulator_as_record_passby_runs_two():
     stage = microphone.MicrophoneStage(s, pos, 12800.0, rails=2, **opts)
     got, want = [], []
     for _ in range(12):
-        got.append(stream.push(near.advance(1024).chunk))
-        want.append(stage.push([a.advance(1024).chunk, b.advance(1024).chunk]))
+        got += stream.push(near.advance(1024).chunk)
+        want += [c for c in [stage.push([a.advance(1024).chunk, b.advance(1024).chunk])] if c.n_samples]
     g, w = Chunk.concatenate(got), Chunk.concatenate(want)
     assert g.first_sample_index == w.first_sample_index and np.array_equal(g.data, w.data)
     assert np.sqrt(np.mean(g["pressure"] ** 2)) > 0

@@ -550,8 +550,7 @@ def _direct_microphone_here(case, n_chunks: int, x_m, window_m, rails=2, seed=0,
     x0 = min(Simulator.default_x_start(s), start_position(s, pos, window_m, DEFAULT_RAMP_S))
     sim = Simulator(s, fs_hz=fs, seed=seed, x_start_m=x0)
     mic = MicrophoneStream(sim, pos, rails, window_m=window_m)
-    parts = [mic.push(sim.advance(chunk).chunk) for _ in range(n_chunks)]
-    parts = [p for p in parts if p.n_samples]
+    parts = [p for _ in range(n_chunks) for p in mic.push(sim.advance(chunk).chunk)]
     return {n: np.concatenate([p[n] for p in parts]) for n in mic.names}, parts[0].first_sample_index, x0
 
 
