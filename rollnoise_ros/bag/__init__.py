@@ -46,16 +46,8 @@ recover     recover, RecoverResult: a complete, indexed bag of a truncated or da
 info        what ``rollnoise-bag info`` prints and checks
 """
 
-from rollnoise_ros.bag.errors import (
-    BagAccessError,
-    BagDamaged,
-    BagError,
-    BagExists,
-    BagMetadataError,
-    BagNotFound,
-    BagTruncated,
-    BagUnsupported,
-)
+from rollnoise_ros.bag import errors
+from rollnoise_ros.bag.errors import *  # noqa: F403 (the typed errors, errors.__all__)
 from rollnoise_ros.bag.metadata import (
     METADATA_FILE,
     METADATA_VERSION,
@@ -72,14 +64,7 @@ from rollnoise_ros.bag.scan import Damage, scan_mcap, verify
 from rollnoise_ros.bag.writer import DEFAULT_CHUNK_SIZE, BagWriter
 
 __all__ = [
-    "BagError",
-    "BagNotFound",
-    "BagUnsupported",
-    "BagMetadataError",
-    "BagDamaged",
-    "BagTruncated",
-    "BagExists",
-    "BagAccessError",
+    *errors.__all__,
     "BagWriter",
     "BagReader",
     "BagMessage",

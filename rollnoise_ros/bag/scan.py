@@ -72,6 +72,13 @@ def _extend(span, start, end):
     return (start, end) if span is None else (min(span[0], start), max(span[1], end))
 
 
+def _count(d: Damage, log_time: int) -> None:
+    """One more intact message at ``log_time`` [ns] in the scan's figures."""
+    d.messages += 1
+    d.start_ns = log_time if d.start_ns is None else min(d.start_ns, log_time)
+    d.end_ns = max(d.end_ns, log_time)
+
+
 def scan_mcap(path: Path, on_record=None) -> Damage:
     """Read every record of an MCAP file, check every chunk's CRC and the data section CRC.
 
@@ -138,9 +145,7 @@ def scan_mcap(path: Path, on_record=None) -> Damage:
                 d.chunks += 1
                 for r in inner:
                     if isinstance(r, Message):
-                        d.messages += 1
-                        d.start_ns = r.log_time if d.start_ns is None else min(d.start_ns, r.log_time)
-                        d.end_ns = max(d.end_ns, r.log_time)
+                        _count(d, r.log_time)
                     emit(r)
             elif isinstance(rec, MessageIndex):
                 if in_damaged:
@@ -148,9 +153,7 @@ def scan_mcap(path: Path, on_record=None) -> Damage:
             elif isinstance(rec, (Header, Schema, Channel, Message)):
                 in_damaged = False
                 if isinstance(rec, Message):
-                    d.messages += 1
-                    d.start_ns = rec.log_time if d.start_ns is None else min(d.start_ns, rec.log_time)
-                    d.end_ns = max(d.end_ns, rec.log_time)
+                    _count(d, rec.log_time)
                 emit(rec)
             elif isinstance(rec, DataEnd):
                 if d.data_crc_ok is None and rec.data_section_crc:

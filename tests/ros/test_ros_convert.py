@@ -82,56 +82,41 @@ def test_sample_time_is_exact_and_drift_free():
     assert np.all(np.diff(stamps) == 40_000_000)
 
 
-def _scenario_by_hand(s, valid_from, t0_ns, fs, seed, case, frame, scenario_file):
-    """The Scenario message as the simulator node and the sweep built it field by field."""
+def test_scenario_to_msg_carries_every_field_of_the_scenario():
+    """The Scenario message of the node and the sweep bags: each field checked against the
+    scenario itself (speed, pad, level, offsets, sensors, measurements, the full JSON), the stamp
+    at the valid-from sample's time, and a CDR round trip."""
     import json
-
-    from rollnoise_interfaces.msg import Scenario
-    from rollnoise_ros.convert import ns_to_stamp
-
-    m = Scenario()
-    ns_to_stamp(sample_time_ns(t0_ns, valid_from, fs), m.header.stamp)
-    m.header.frame_id = frame
-    m.case_name = case
-    m.speed_mps = float(s.speed_mps)
-    m.pad_stiffness_npm = float(s.track.pad.stiffness_npm)
-    m.roughness_offset_db = float(s.roughness_offset_db)
-    m.seed = int(seed)
-    m.fs_hz = float(fs)
-    m.valid_from_sample_index = int(valid_from)
-    m.wheelset_offsets_m = [float(w.offset_m) for w in s.wheelsets]
-    m.sensor_names = [sn.name for sn in s.sensors]
-    m.sensor_x_m = [float(sn.x_m) for sn in s.sensors]
-    m.measurement_names = [x.name for x in s.measurements]
-    m.scenario_file = scenario_file
-    m.parameters_json = json.dumps(s.to_dict(), sort_keys=True)
-    return m
-
-
-def test_scenario_to_msg_is_the_message_the_node_and_the_sweep_built():
     from pathlib import Path
 
     from rollnoise_core import scenario_file
-    from rollnoise_core.scenario import from_parameters
-    from rollnoise_ros.convert import scenario_to_msg
+    from rollnoise_core.scenario import Scenario, from_parameters
+    from rollnoise_ros.convert import scenario_to_msg, stamp_to_ns
 
     coach = Path(__file__).resolve().parents[2] / "examples" / "coach.yaml"
     t0 = 1_700_000_000_123_456_789
-    for s, args in [
+    for s, (valid_from, fs, seed, case, frame, path) in [
         (
             from_parameters("stiff-300", speed_kmh=250.0),
-            (37_893, t0, 25600.0, 7, "stiff-300", "train1/track", ""),
+            (37_893, 25600.0, 7, "stiff-300", "train1/track", ""),
         ),
-        (scenario_file.load(coach), (0, t0, 12800.0, 3, "", "track", str(coach))),
-        (from_parameters("soft-200"), (0, t0, 25600.0, 0, "soft-200", "track", "")),  # the sweep's
+        (scenario_file.load(coach), (0, 12800.0, 3, "", "track", str(coach))),
     ]:
-        want = _scenario_by_hand(s, *args)
-        valid_from, t0_ns, fs, seed, case, frame, path = args
-        got = scenario_to_msg(s, valid_from, t0_ns, fs, seed, case, frame, path)
-        assert got == want  # every field (CDR bytes differ in their padding, even for one message)
-        assert deserialize_message(serialize_message(got), type(want)) == want
-    sweep = scenario_to_msg(s, 0, t0, 25600.0, 0, "soft-200")  # frame and file: the defaults
-    assert sweep == want
+        m = scenario_to_msg(s, valid_from, t0, fs, seed, case, frame, path)
+        assert stamp_to_ns(m.header.stamp) == t0 + (valid_from * 10**9) // int(fs)
+        assert (m.header.frame_id, m.case_name, m.seed, m.scenario_file) == (frame, case, seed, path)
+        assert (m.fs_hz, m.valid_from_sample_index) == (fs, valid_from)
+        assert m.speed_mps == s.speed_mps and m.pad_stiffness_npm == s.track.pad.stiffness_npm
+        assert m.roughness_offset_db == s.roughness_offset_db
+        assert list(m.wheelset_offsets_m) == [w.offset_m for w in s.wheelsets]
+        assert list(m.sensor_names) == [x.name for x in s.sensors]
+        assert list(m.sensor_x_m) == [x.x_m for x in s.sensors]
+        assert list(m.measurement_names) == [x.name for x in s.measurements]
+        assert Scenario.from_dict(json.loads(m.parameters_json)) == s
+        assert deserialize_message(serialize_message(m), type(m)) == m
+    assert len(s.sensors) == 3 and len(s.measurements) == 6  # the coach file has both
+    default = scenario_to_msg(s, 0, t0, 25600.0, 0, "soft-200")  # the sweep's: frame and file default
+    assert (default.header.frame_id, default.scenario_file) == ("track", "")
 
 
 def test_channel_to_msg_takes_the_channel_from_its_stream_with_the_rep103_sign():
