@@ -35,8 +35,9 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 EXAMPLES = ["wheelset", "coach", "wheel-flat", "dipped-joint", "corrugation", "out-of-round"]
 UP_EXAMPLES = ["coach", "wheel-flat"]
-#: manifest columns that legitimately differ between two runs of the same sweep
-VOLATILE = ("wall", "seconds", "time", "path", "digest", "bytes", "host", "pid", "started", "finished")
+#: manifest columns that legitimately differ between two runs of the same sweep (a bag's bytes:
+#: rclpy's CDR leaves the padding after strings uninitialised)
+VOLATILE = ("wall", "seconds", "time", "path", "digest", "bytes", "sha256", "host", "pid", "started", "finished")
 
 
 def _digest(a) -> str:

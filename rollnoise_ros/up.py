@@ -166,7 +166,8 @@ def check_args(a) -> None:
     for name in ("chunk_size", "fs_hz", "seed", "duration_s", "speed_kmh", "pad_stiffness_npm"):
         options.check(name, getattr(a, name))
     for name in ("case", "train", "roughness_offset_db"):
-        options.check(name, getattr(a, name))  # None: not given
+        if getattr(a, name) is not None:  # None: not given (the case's, or the scenario file's)
+            options.check(name, getattr(a, name))
     if a.scenario is not None:
         for opt, value in (("--case", a.case), ("--train", a.train)):
             if value is not None:
