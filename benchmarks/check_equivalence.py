@@ -11,7 +11,8 @@ Runs, each with short durations so that the whole check takes a few minutes:
 * ``rollnoise auralise`` (the microphone fed by two rails) on the coach: the WAV's samples;
 * ``rollnoise passby --route td`` (sound power fed by time-domain spectra): the JSON levels;
 * ``rollnoise up --pacing max`` on two examples, when ROS is installed: every message of the
-  bag by topic, decoded, without its wall-clock stamps (header stamps of samples are kept);
+  bag by topic, decoded, without its wall-clock stamps (the stream's time origin is the run's
+  start) and with the checkout's path taken out of the scenario file's name;
 * ``rollnoise sweep`` of a two-run sweep: the manifest's columns apart from timings, paths
   and digests of bag bytes.
 
@@ -103,8 +104,10 @@ def up(tmp: Path, name: str, env) -> dict:
             msg = reader.deserialize(raw, conn.msgtype)
             if "summary" in conn.topic:
                 continue
-            skip = ("stamp",) if conn.topic in ("/tf", "/tf_static") else ()
-            topics.setdefault(conn.topic, []).append(_plain(msg, skip))
+            fields = _plain(msg, ("stamp",))  # wall-clock stamps: the run's start time
+            if "scenario_file" in fields:  # the checkout's path
+                fields["scenario_file"] = fields["scenario_file"].replace(str(ROOT), "<root>")
+            topics.setdefault(conn.topic, []).append(fields)
     return {t: hashlib.sha256(json.dumps(v, sort_keys=True, default=str).encode()).hexdigest()[:20]
             for t, v in sorted(topics.items())}  # fmt: skip
 
