@@ -38,7 +38,19 @@ EXAMPLES = ["wheelset", "coach", "wheel-flat", "dipped-joint", "corrugation", "o
 UP_EXAMPLES = ["coach", "wheel-flat"]
 #: manifest columns that legitimately differ between two runs of the same sweep (a bag's bytes:
 #: rclpy's CDR leaves the padding after strings uninitialised)
-VOLATILE = ("wall", "seconds", "time", "path", "digest", "bytes", "sha256", "host", "pid", "started", "finished")
+VOLATILE = (
+    "wall",
+    "seconds",
+    "time",
+    "path",
+    "digest",
+    "bytes",
+    "sha256",
+    "host",
+    "pid",
+    "started",
+    "finished",
+)
 
 
 def _digest(a) -> str:
