@@ -161,6 +161,7 @@ def test_scenario_file_defects_and_their_errors(tmp_path, capsys):
 # ------------------------------------------------------------------ ground truth and timing
 
 
+@pytest.mark.slow
 def test_each_flat_impact_at_its_ground_truth_sample():
     """10 km/h (contact kept: the wheel follows the pivot), 50 mm flat on a smooth rail: the
     wheel-centre input is lowest, and the force's slope jumps (the largest second difference),
@@ -208,6 +209,7 @@ def test_joint_and_corrugation_events_of_each_wheelset():
         assert e.parameters["type"] in ("rail_joint", "corrugation")
 
 
+@pytest.mark.slow
 def test_defects_keep_chunk_invariance_and_determinism():
     s = rc.case("stiff-300").replace(
         speed_mps=100 / 3.6,  # the joint test's speed: the same rail models
@@ -261,6 +263,7 @@ def _lowpass(x, fs, fc=120.0):
     return scipy.signal.sosfiltfilt(sos, x)
 
 
+@pytest.mark.slow
 def test_dipped_joint_p2_against_the_linearised_model_and_jenkins():
     """2 mm x 1 m dip at 100 km/h (soft pads, smooth rail): the low-passed (120 Hz) dynamic force
     of the TD model against the model's own linearisation (wheel mass + contact spring on the

@@ -110,6 +110,7 @@ def test_cache_never_stores_or_loads_a_non_finite_table(tmp_path, monkeypatch):
     assert not list(tmp_path.glob("table-*"))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["soft-300", "stiff-300"])
 def test_discrete_table_rows_sum_to_the_static_receptance(name):
     """A constant force: every row of a slow (1 mm/s), fully decayed discrete table sums to the

@@ -20,6 +20,7 @@ def _model(name, offset=0.0, fs=FS):
     return s, railfit.rail_model(s.track, spec)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["soft-200", pytest.param("stiff-400", marks=pytest.mark.validate)])
 def test_fitted_kernel_equals_the_exact_moving_greens_function(name):
     """The model's h(xi, j) (head rows + harmonic poles) against an exact table 160 ms long,
@@ -54,6 +55,7 @@ def test_the_fit_holds_each_harmonic_at_its_sleeper_passing_frequency():
         assert abs(ym - ye) < 0.01 * abs(ye), order
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("offset", [2.5, -2.5, 19.0])
 def test_wheel_to_wheel_kernel_against_the_exact_table(offset):
     """The coupling of two wheelsets 2.5 m apart (a bogie, both ways: head and poles) and 19 m
@@ -81,6 +83,7 @@ def test_wheel_to_wheel_kernel_against_the_exact_table(offset):
     assert 20 * np.log10(1 + err.max()) < 0.2, offset
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", list(rc.CASE_NAMES))
 def test_paper_cases_agree_with_the_converged_table_engine_within_0_2_db(name):
     """Force, rail and wheel per 1/3-octave band, 50 Hz - 5 kHz, same roughness: the force and

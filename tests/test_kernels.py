@@ -42,6 +42,7 @@ def test_contact_loop_through_the_ramp_and_a_ring_wrap(options):
     assert (rest["wheelset_0/contact_force"] >= 0).all() and rest["wheelset_0/contact_force"].std() > 100.0
 
 
+@pytest.mark.slow
 def test_harmonic_kernel_with_coupled_wheelsets():
     """Two wheelsets: the coupling recursions (delay 1) beside each wheel's own."""
     from rollnoise_core import train

@@ -254,6 +254,7 @@ def _passby(name):
     return mic, band
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["soft-300", "stiff-300"])
 def test_microphone_against_band_calculation(name):
     """Same runs, same train, same position. The wheels (point sources in both) agree within
@@ -346,6 +347,7 @@ def test_output_does_not_depend_on_the_chunking():
     assert np.max(np.abs(a.data[:, :m] - b.data[:, :m])) < 1e-9 * np.max(np.abs(a.data))
 
 
+@pytest.mark.slow
 def test_microphone_stream_rides_on_a_simulator_as_record_passby_runs_two():
     """MicrophoneStream(sim) builds the far rail's simulator (seed + 1, the same start) and gives
     the pressure of a stage fed by two simulators stepped by hand, bit for bit; a track change

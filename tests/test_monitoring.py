@@ -28,6 +28,7 @@ def _replay(det_factory, first, data, sizes):
     return out
 
 
+@pytest.mark.slow
 def test_wild_detector_finds_the_flat_impact_and_replays_identically(wild_run):
     """A 40 mm flat at 160 km/h, the impact put into the middle crib of seven: one detection,
     in that crib, within 2 ms of the ground-truth impact, its peak within 25 % of the contact

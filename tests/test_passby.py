@@ -62,6 +62,7 @@ def test_long_train_tends_to_the_incoherent_line_source():
     assert 10 * np.log10(p2_infinite / p2) < 0.1
 
 
+@pytest.mark.slow
 def test_window_average_against_a_brute_force_time_history():
     """Coach, wheels and a decaying rail field: p^2(t) summed numerically on a fine time grid
     over the pass-by time (rail power density exp(-2|x|/L)/L on a 1 cm grid), both

@@ -185,8 +185,7 @@ def test_old_paths_warn_and_still_work():
             assert getattr(mod, name) is getattr(new, name)
     with pytest.raises(AttributeError, match="has no attribute 'nothing'"):
         microphone.nothing  # noqa: B018
-    opts = {"fs_hz": 12800.0, "f_max_hz": 2500.0, "ir_length_s": 0.02, "ramp_s": 0.05, "seed": 3}
-    old, new_ = Simulator(case("stiff-300"), **opts), Simulator(case("stiff-300"), **opts)
+    old, new_ = Simulator(case("stiff-300"), seed=3), Simulator(case("stiff-300"), seed=3)  # common tables
     with pytest.warns(DeprecationWarning, match="Simulator.step is deprecated"):
         a = old.step(700)
     with pytest.warns(DeprecationWarning, match="take_events is deprecated"):

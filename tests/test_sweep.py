@@ -394,6 +394,7 @@ def test_numbers_in_a_sweep_file_are_read_as_yaml_1_2(tmp_path):
         sweep_mod.load(bad)
 
 
+@pytest.mark.slow
 def test_a_run_task_writes_an_npz_that_verifies(tmp_path):
     """The ROS-free run writer, run by the run task in this process (no dask): the .npz has
     the wheelset channels and each stream at its own rate, cut to the run, and the run's
@@ -436,6 +437,7 @@ def test_a_run_task_writes_an_npz_that_verifies(tmp_path):
     assert sweeprun.verified_record(run_dir, key) is None
 
 
+@pytest.mark.slow
 def test_a_sweep_without_ros_writes_npz_runs_and_the_manifest(tmp_path, monkeypatch, capsys):
     """``rollnoise sweep`` where ROS 2 is missing (rclpy and the message package made
     unimportable): one line on stderr says so, every run is an .npz (the same samples as a

@@ -22,6 +22,7 @@ CHANNELS = [
 ]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     "name,fs,engine",
     [
@@ -79,6 +80,7 @@ def test_sleeper_passing_lines_at_multiples_of_v_over_d():
     assert 20 * np.log10(ref[0] / amp_t[i - 3 : i + 4].max()) > 20
 
 
+@pytest.mark.slow
 def test_moving_receptance_shows_the_pinned_pinned_split():
     s = rc.case("soft-300")
     sim, c = run(s, 40.0, seed=2)
@@ -104,6 +106,7 @@ def test_moving_receptance_shows_the_pinned_pinned_split():
             assert abs(fk[sel][np.argmax(k0[sel])] - target) < 6.0
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("speed_kmh", [200.0, 400.0])
 def test_rotating_wheel_peaks_split_by_n_omega(speed_kmh):
     s = rc.paper_case("stiff", speed_kmh)
@@ -121,6 +124,7 @@ def test_rotating_wheel_peaks_split_by_n_omega(speed_kmh):
         assert np.allclose(top, [lo, hi], atol=1.0)
 
 
+@pytest.mark.slow
 def test_non_rotating_wheel_matches_the_stationary_receptance():
     s = rc.case("stiff-300").replace(rotation=False)
     sim, c = run(s, 30.0, seed=4)
@@ -148,6 +152,7 @@ def test_loss_of_contact_clips_force_and_stays_stable():
     assert force.max() < 8 * s.preload_n  # impacts, no blow-up
 
 
+@pytest.mark.slow
 def test_results_do_not_depend_on_chunk_sizes_and_repeat_for_a_seed():
     s = rc.case("soft-200")
 
@@ -221,6 +226,7 @@ def test_unbounded_run_keeps_memory_bounded_and_does_not_drift():
     assert np.allclose(x, s.speed_mps * idx / sim.fs, rtol=1e-13, atol=0)
 
 
+@pytest.mark.slow
 def test_speed_change_switches_table_without_a_gap():
     s = rc.case("stiff-300")
     sim = Simulator(s, seed=3)

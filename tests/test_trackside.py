@@ -33,6 +33,7 @@ def _positions(sim, c: Chunk, wheelset=0):
     return sim.x_start - sim.offsets[wheelset] + sim.scenario.speed_mps * t
 
 
+@pytest.mark.slow
 def test_static_influence_line_matches_an_independent_finite_element_rail():
     """A wheel at 5 m/s passing a sensor over a crib: the rail displacement there against the
     static influence line of an independent finite-element rail (decay.fe_transfer_receptances
@@ -61,6 +62,7 @@ def test_static_influence_line_matches_an_independent_finite_element_rail():
     assert np.abs(load[outside]).max() < 0.03 * 65e3
 
 
+@pytest.mark.slow
 def test_two_uncoupled_wheels_superpose_exactly():
     """A bogie without the rail coupling on a smooth rail: the sensor sees exactly (to
     rounding) the sum of what each wheel gives alone, the second one started 2.5 m behind."""

@@ -41,6 +41,7 @@ def test_unknown_preset_names_the_choices():
         train.preset("tram")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("speed_kmh", [120.0, pytest.param(137.0, marks=pytest.mark.validate)])
 def test_train_output_does_not_depend_on_chunk_sizes(speed_kmh):
     """A bogie at a speed where the trailing wheelset's delay (2.5 m / (v dt)) is a whole number of
