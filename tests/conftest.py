@@ -9,9 +9,10 @@ os.environ.setdefault("ROLLNOISE_CACHE", _CACHE)
 
 import pytest  # noqa: E402
 
-#: modules that `make test` runs alone, after the parallel part: they stop or kill processes,
-#: start a cluster or measure how a consumer keeps up, so a loaded neighbour changes them
-SERIAL_MODULES = {"test_ros_backlog.py", "test_ros_kills.py", "test_sweep.py", "test_ros_fuzz.py"}
+#: modules that `make test` runs alone, after the parallel part: they stop or kill processes or
+#: measure how a consumer keeps up, so a loaded neighbour changes them (the sweep tests that start
+#: a dask cluster are marked serial one by one in tests/test_sweep.py)
+SERIAL_MODULES = {"test_ros_backlog.py", "test_ros_kills.py", "test_ros_fuzz.py"}
 
 
 def pytest_collection_modifyitems(config, items):

@@ -200,6 +200,7 @@ def _fresh_run(scenario, seed: int, n: int) -> dict:
     return pickle.loads(done.stdout)
 
 
+@pytest.mark.serial  # a dask cluster or racing processes: alone
 @pytest.mark.ros
 def test_six_runs_with_a_worker_killed_mid_run_then_nothing_to_do(tmp_path, monkeypatch):
     pytest.importorskip("distributed")
@@ -298,6 +299,7 @@ def test_the_rollnoise_command_gives_the_sweep_its_bag_writer():
     assert writer.kind == "npz" and notice.startswith("sweep: this command line has no bag writer; ")
 
 
+@pytest.mark.serial  # a dask cluster or racing processes: alone
 def test_failed_runs_are_recorded_with_their_line_and_the_sweep_goes_on(tmp_path):
     pytest.importorskip("distributed")
     pq = pytest.importorskip("pyarrow.parquet")
@@ -363,6 +365,7 @@ def test_progress_line_without_a_terminal():
     assert "4/4 runs (1 failed)" in lines[0] and "ETA 0:00:00" in lines[0]
 
 
+@pytest.mark.serial  # a dask cluster or racing processes: alone
 def test_a_second_sweep_on_the_same_directory_is_refused(tmp_path):
     pytest.importorskip("distributed")
     from rollnoise_core import sweeprun as runner
@@ -437,6 +440,7 @@ def test_a_run_task_writes_an_npz_that_verifies(tmp_path):
     assert sweeprun.verified_record(run_dir, key) is None
 
 
+@pytest.mark.serial  # a dask cluster or racing processes: alone
 @pytest.mark.slow
 def test_a_sweep_without_ros_writes_npz_runs_and_the_manifest(tmp_path, monkeypatch, capsys):
     """``rollnoise sweep`` where ROS 2 is missing (rclpy and the message package made
@@ -521,6 +525,7 @@ print("cached" if info.from_cache else "built", flush=True)
 """
 
 
+@pytest.mark.serial  # a dask cluster or racing processes: alone
 def test_the_cache_builds_an_entry_once_when_processes_miss_it_together(tmp_path):
     env = dict(os.environ, ROLLNOISE_CACHE=str(tmp_path / "cache"))
     log, go = tmp_path / "builds.log", tmp_path / "go"
