@@ -67,7 +67,6 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.fft
-import scipy.signal
 
 from . import cache, soundpower, spectra, validate
 from ._moved import moved
@@ -227,6 +226,8 @@ class _StageInput:
     and decimated as the trackside stage does (trackside.py)."""
 
     def __init__(self, decimation: int, start: np.ndarray):
+        import scipy.signal  # here, not at import: 2.5 s that a node without a microphone never needs
+
         self.dcm = decimation
         self.fir = _Fir(scipy.signal.firwin(DECIM_TAPS, 0.9 / decimation), start) if decimation > 1 else None
         self.next_engine = 0
@@ -484,6 +485,8 @@ def band_levels(pressure_pa, fs_hz: float, centres_hz, window_s=None, first_inde
         )
     t = (first_index + np.arange(p.size)) / fs_hz
     sel = slice(None) if window_s is None else (t >= window_s[0]) & (t < window_s[1])
+    import scipy.signal
+
     ms = np.empty(c.size)
     for i in range(c.size):
         sos = scipy.signal.butter(3, [lo[i], hi[i]], btype="band", fs=fs_hz, output="sos")
@@ -505,6 +508,7 @@ def write_wav(
     it are clipped). Returns (rate written [Hz], clipped samples)."""
     from fractions import Fraction
 
+    import scipy.signal
     import soundfile
 
     from .fileio import atomic_path

@@ -35,7 +35,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.signal
 
 from . import cache, greens, kernels, tablekernels, track, validate
 from .chunk import Chunk
@@ -148,6 +147,9 @@ class _Fir:
     history starts as ``start`` (per channel)."""
 
     def __init__(self, h: np.ndarray, start: np.ndarray):
+        import scipy.signal  # when a stage is built (2.5 s to import; a node's start needs none)
+
+        self._oaconvolve = scipy.signal.oaconvolve
         self.h = np.asarray(h, float)
         self.delay = (self.h.size - 1) // 2
         self.hist = np.repeat(np.asarray(start, float)[:, None], self.h.size - 1, axis=1)
@@ -157,7 +159,7 @@ class _Fir:
         self.hist = buf[:, buf.shape[1] - (self.h.size - 1) :]
         if x.shape[1] == 0:
             return x.copy()
-        return scipy.signal.oaconvolve(buf, self.h[None, :], mode="valid", axes=1)
+        return self._oaconvolve(buf, self.h[None, :], mode="valid", axes=1)
 
 
 class _Point:
@@ -232,6 +234,8 @@ class TracksideStage:
             self.points.append(pts)
         p0 = np.asarray(p0, float)
         self.n_w = p0.size
+        import scipy.signal
+
         self._decim = (
             _Fir(scipy.signal.firwin(DECIM_TAPS, 0.9 / self.decimation), p0) if self.decimation > 1 else None
         )
