@@ -66,7 +66,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.fft
 
 from . import cache, soundpower, spectra, validate
 from ._moved import moved
