@@ -52,9 +52,12 @@ figures: $(STAMP)
 # ROS domain, tests/ros/ros_helpers.py), then the serial tests alone (stopped and killed
 # processes, the sweep cluster, real-time pacing: pyproject.toml's markers).
 # --dist loadfile keeps a module's tests on one worker (they share its module-level runs).
+# Both parts share one temporary table cache (removed after).
 test: lint boundscheck
-	$(VENV)/bin/pytest -q -n 2 --dist loadfile -m "not serial and not validate" tests
-	$(VENV)/bin/pytest -q -m "serial and not validate" tests
+	cache=$$(mktemp -d /tmp/rollnoise-test-cache-XXXXXX); export ROLLNOISE_CACHE=$$cache; \
+	$(VENV)/bin/pytest -q -n 2 --dist loadfile -m "not serial and not validate" tests \
+	&& $(VENV)/bin/pytest -q -m "serial and not validate" tests; \
+	rc=$$?; rm -rf $$cache; exit $$rc
 
 # the physics checks that need long runs (pyproject.toml's `validate` marker; README, Validation)
 validate: $(STAMP)
@@ -125,11 +128,11 @@ $(TF_STAMP): $(TF_DIR)/CMakeLists.txt $(TF_DIR)/package.xml $(TF_DIR)/msg/TFMess
 # build/lib is removed first: setuptools reuses it, so a module deleted from the source tree
 # would otherwise still be installed. The kernels are compiled once here, into numba's cache,
 # so that every later process loads the same machine code and all of them agree bit for bit
-# (rollnoise_core/warmup.py).
+# (rollnoise_core/warmup.py); -P: the installed package, not this checkout's copy.
 $(STAMP): $(SOURCES) $(DEPS_STAMP) $(IFACE_STAMP) $(TF_STAMP) | $(PY)
 	rm -rf build/lib build/bdist.*
 	$(PY) -m pip install -q --no-deps --force-reinstall .
-	$(PY) -m rollnoise_core.warmup
+	$(PY) -P -m rollnoise_core.warmup
 	touch $@
 
 clean:

@@ -292,7 +292,9 @@ class TracksideStage:
         out = {}
         if n_group == 0:
             return out
-        f_run, x_run = self._stage_f[:, :n_group], self._stage_x[:, :n_group]
+        # contiguous, so that the kernel has one signature (compiled once, by make setup)
+        f_run = np.ascontiguousarray(self._stage_f[:, :n_group])
+        x_run = np.ascontiguousarray(self._stage_x[:, :n_group])
         self._stage_f, self._stage_x = self._stage_f[:, n_group:], self._stage_x[:, n_group:]
         first_stage = self._stage_next
         self._stage_next += n_group

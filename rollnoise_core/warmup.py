@@ -10,7 +10,12 @@ tests, a sweep's workers) loads the kernels and all of them agree.
 
 It runs each engine path once on small tables (12.8 kHz, 20 ms impulse responses) so that every
 kernel is compiled with the argument types the real runs use: one wheel on the harmonic and on
-the table engine, a bogie (the couplings) with a trackside sensor and a measurement chain.
+the table engine (discrete and continuous support), a bogie (the couplings) with a trackside
+sensor and a measurement chain.
+
+numba keys its cache by the path of the source file, so run it on the installed package: from a
+directory other than a checkout, or with ``python -P`` (``make setup`` does); it prints the path
+it compiled.
 """
 
 from __future__ import annotations
@@ -33,8 +38,8 @@ def main() -> int:
         os.environ["ROLLNOISE_CACHE"] = tmp  # small tables of no use later: not in the user's cache
         s = from_parameters("soft-300")
         small = {"fs_hz": 12800.0, "f_max_hz": 5000.0, "ir_length_s": 0.02, "ramp_s": 0.05}
-        for engine in ("harmonic", "table"):
-            Simulator(s, engine=engine, **small).advance(512)
+        for engine, support in (("harmonic", "discrete"), ("table", "discrete"), ("table", "continuous")):
+            Simulator(s, engine=engine, support=support, **small).advance(512)
         d = s.track.spacing_m
         bogie = s.replace(
             train=preset("bogie", s.wheel),
@@ -43,8 +48,12 @@ def main() -> int:
         )
         sim = Simulator(bogie, sensor_reach_m=3.0, **small)
         sim.advance(2048)
+    from pathlib import Path
+
+    where = Path(__file__).parent
     print(
-        f"rollnoise: numba kernels compiled and cached in {time.perf_counter() - t0:.0f} s", file=sys.stderr
+        f"rollnoise: numba kernels of {where} compiled and cached in {time.perf_counter() - t0:.0f} s",
+        file=sys.stderr,
     )
     return 0
 

@@ -83,7 +83,7 @@ class ChildPreparer:
         if self._proc is not None and self._proc.poll() is None:
             return self._proc
         self._proc = subprocess.Popen(
-            [sys.executable, "-m", "rollnoise_ros.preparer", str(os.getpid()), str(self.nice)],
+            [sys.executable, "-P", "-m", "rollnoise_ros.preparer", str(os.getpid()), str(self.nice)],
             stdin=subprocess.PIPE,
             stdout=subprocess.PIPE,
             stderr=None,  # the child's own errors reach the node's log output

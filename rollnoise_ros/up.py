@@ -348,7 +348,7 @@ def failure_line(name: str, rc: int | None, child: Child, out: Path, rcs: dict) 
 
 
 def _node(module: str, params: dict) -> list[str]:
-    args = [sys.executable, "-m", f"rollnoise_ros.nodes.{module}", "--ros-args"]
+    args = [sys.executable, "-P", "-m", f"rollnoise_ros.nodes.{module}", "--ros-args"]  # -P: installed code
     for k, v in params.items():
         if isinstance(v, bool):
             v = "true" if v else "false"

@@ -1,11 +1,20 @@
-"""Session-wide test settings: rail tables are cached in a per-session temporary directory
-(never in the user's ~/.cache), shared by every test of the session."""
+"""Session-wide test settings: rail tables are cached in a temporary directory (never in the
+user's ~/.cache), shared by every test of the session and its xdist workers, or by both parts
+of `make test` when it sets ROLLNOISE_CACHE itself."""
 
+import atexit
 import os
+import shutil
 import tempfile
 
-_CACHE = tempfile.mkdtemp(prefix="rollnoise-test-cache-")
-os.environ.setdefault("ROLLNOISE_CACHE", _CACHE)
+if "ROLLNOISE_CACHE" not in os.environ:  # the workers inherit the controller's
+    _CACHE = tempfile.mkdtemp(prefix="rollnoise-test-cache-")
+    os.environ["ROLLNOISE_CACHE"] = _CACHE
+    atexit.register(shutil.rmtree, _CACHE, ignore_errors=True)
+# every child process (python -m / -c) imports the installed package, as the tests do, not the
+# checkout's copy: numba keys its kernel cache by source path, and `make setup` compiled the
+# installed one (a process that compiles its own kernels differs in the last bits)
+os.environ["PYTHONSAFEPATH"] = "1"
 
 import pytest  # noqa: E402
 
