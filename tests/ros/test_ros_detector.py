@@ -57,6 +57,7 @@ def test_wheel_flat_ground_truth_and_detections_live_and_replayed(tmp_path, proc
     )
     rec.wait_for("recording to", 30)
     det.wait_for("monitoring", 30)
+    rec.wait_for("recording /rollnoise/detections", 30)  # matched first: the topic is volatile
     sim = procs.start(
         H.node_cmd(
             "simulator",
@@ -116,6 +117,7 @@ def test_wheel_flat_ground_truth_and_detections_live_and_replayed(tmp_path, proc
     )
     rec2.wait_for("recording to", 30)
     det2.wait_for("monitoring", 30)
+    rec2.wait_for("recording /rollnoise/detections", 30)
     replay_topics = [T.absolute(t) for t in [*wild, *axle, T.SCENARIO_TOPIC]]
     rep = procs.start(
         H.node_cmd("replay", bag=str(bag), rate=4.0, topics=replay_topics, wait_for_subscribers=1), "replay"
