@@ -11,10 +11,6 @@ if "ROLLNOISE_CACHE" not in os.environ:  # the workers inherit the controller's
     _CACHE = tempfile.mkdtemp(prefix="rollnoise-test-cache-")
     os.environ["ROLLNOISE_CACHE"] = _CACHE
     atexit.register(shutil.rmtree, _CACHE, ignore_errors=True)
-# every child process (python -m / -c) imports the installed package, as the tests do, not the
-# checkout's copy: numba keys its kernel cache by source path, and `make setup` compiled the
-# installed one (a process that compiles its own kernels differs in the last bits)
-os.environ["PYTHONSAFEPATH"] = "1"
 
 import pytest  # noqa: E402
 

@@ -136,7 +136,7 @@ def test_cli_bad_sweep_file_exit_2_one_line_before_any_work(tmp_path, capsys):
     f.write_text(yaml.safe_dump({"parameters": {"preload_n": {"values": [1.0]}}}))
     out = tmp_path / "out"
     p = subprocess.run(
-        [sys.executable, "-m", "rollnoise_ros.cli", "sweep", str(f), "--out", str(out)],
+        [sys.executable, "-P", "-m", "rollnoise_ros.cli", "sweep", str(f), "--out", str(out)],
         capture_output=True,
         text=True,
     )
@@ -195,7 +195,10 @@ def _fresh_run(scenario, seed: int, n: int) -> dict:
         "sys.stdout.buffer.write(pickle.dumps({k: c[k] for k in c.names}))"
     )
     done = subprocess.run(
-        [sys.executable, "-c", code], input=pickle.dumps((scenario, seed, n)), capture_output=True, check=True
+        [sys.executable, "-P", "-c", code],
+        input=pickle.dumps((scenario, seed, n)),
+        capture_output=True,
+        check=True,
     )
     return pickle.loads(done.stdout)
 
@@ -531,7 +534,7 @@ def test_the_cache_builds_an_entry_once_when_processes_miss_it_together(tmp_path
     log, go = tmp_path / "builds.log", tmp_path / "go"
     procs = [
         subprocess.Popen(
-            [sys.executable, "-c", _CACHE_CHILD, str(log), str(go)],
+            [sys.executable, "-P", "-c", _CACHE_CHILD, str(log), str(go)],
             env=env,
             stdout=subprocess.PIPE,
             text=True,

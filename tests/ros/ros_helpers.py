@@ -424,7 +424,7 @@ def _in_a_new_process(name: str, *args, **kwargs):
         )
         here = str(Path(__file__).resolve().parent)
         subprocess.run(
-            [sys.executable, "-c", code, str(inp), str(out), here], check=True, env=dict(os.environ)
+            [sys.executable, "-P", "-c", code, str(inp), str(out), here], check=True, env=dict(os.environ)
         )
         return pickle.loads(out.read_bytes())
 
