@@ -12,6 +12,7 @@ from . import options, scenario_file, spectra, validate
 from .cli import FS_ALIAS, Progress, _check_outputs, _finite_or_none, _scenario, _text, _write_json
 from .damping import MODELS
 from .scenario import CASE_NAMES
+from .train import PRESETS
 
 
 def cmd_passby(args):
@@ -32,7 +33,8 @@ def cmd_passby(args):
     seed = options.check("seed", args.seed)
     _check_outputs(args, directories=())
     s = _scenario(args, args.case)
-    trn = train_mod.preset(args.train, wheel=s.wheel, preload_n=s.preload_n)
+    trn = s.with_train(args.train).train
+    s = s.replace(preload_n=trn.wheelsets[0].preload_n)  # a freight preset's own load
     mic = passby.Microphone(distance, height)
     prop = passby.Propagation(directivity=args.directivity, ground=args.ground)
     routes = {}
@@ -132,7 +134,7 @@ def cmd_auralise(args):
         s = _scenario(args, args.case or "stiff-300")
         name = args.train or "coach"
         validate.choice("--train", name, train_mod.PRESETS)
-        s = s.replace(train=train_mod.preset(name, wheel=s.wheel, preload_n=s.preload_n))
+        s = s.with_train(name)
     if s.sensors or s.measurements:
         s = s.replace(sensors=(), measurements=())
     rate = (
@@ -220,7 +222,7 @@ def add_commands(sub) -> None:
     """Add ``passby`` and ``auralise`` to the subparsers ``sub``."""
     sp = sub.add_parser("passby", help="pass-by level L_pAeq,Tp of a train (FD prediction and/or TD spectra)")
     sp.add_argument("--case", default="stiff-300", help=f"paper case, e.g. {', '.join(CASE_NAMES)}")
-    sp.add_argument("--train", default="coach", help="train preset: wheelset, bogie, coach, short-train")
+    sp.add_argument("--train", default="coach", help=f"train preset: {', '.join(PRESETS)}")
     sp.add_argument("--distance", type=float, default=7.5, help="microphone from the track centre [m]")
     sp.add_argument("--height", type=float, default=1.2, help="microphone above the rail head [m]")
     sp.add_argument("--f-min", type=float, default=100.0, dest="f_min", help="lowest band, nominal [Hz]")
@@ -247,7 +249,7 @@ def add_commands(sub) -> None:
     sp = sub.add_parser("auralise", help="virtual microphone: a train passing, as a WAV file and levels")
     sp.add_argument("--case", help="paper case, e.g. stiff-300 (default)")
     sp.add_argument("--scenario", help="scenario file (YAML) with its train")
-    sp.add_argument("--train", help="train preset: wheelset, bogie, coach (default), short-train")
+    sp.add_argument("--train", help=f"train preset: {', '.join(PRESETS)} (default: coach)")
     sp.add_argument(
         "--seconds", type=float, help="recorded duration [s] (default: until the train has passed)"
     )

@@ -39,6 +39,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from . import contact, options, validate
+from . import train as train_mod
 from .damping import Damping
 from .defects import DEFECT_CLASSES
 from .roughness import RoughnessSpectrum, combine, iso3095_limit
@@ -133,6 +134,14 @@ class Scenario:
     def replace(self, **changes) -> Scenario:
         """A validated copy with ``changes`` (e.g. ``speed_mps=...``)."""
         return replace(self, **changes)
+
+    def with_train(self, name: str, preload_n: float | None = None) -> Scenario:
+        """This scenario with the preset train ``name`` (train.py), every wheelset carrying
+        this scenario's wheel, at ``preload_n`` [N] if given, else at the preset's own load
+        (freight) or this scenario's; that load is the reference wheel's too."""
+        own = train_mod.nominal_load_n(name)
+        load = preload_n if preload_n is not None else own if own is not None else self.preload_n
+        return self.replace(train=train_mod.preset(name, self.wheel, load), preload_n=load)
 
     @property
     def wheelsets(self) -> tuple[Wheelset, ...]:

@@ -96,7 +96,9 @@ def parse(data, source: str = "scenario", default_name: str = "custom") -> Scena
         if "preload_n" in top:
             changes["preload_n"] = top["preload_n"]
         if "train" in top:
-            changes["train"] = _train(f"{source}: train", top["train"], top.get("preload_n", s.preload_n), s)
+            changes["train"] = _train(f"{source}: train", top["train"], top.get("preload_n"), s)
+            if isinstance(top["train"], str):  # a preset's own load (freight) is the reference's too
+                changes.setdefault("preload_n", changes["train"].wheelsets[0].preload_n)
         changes["sensors"] = tuple(
             TracksideSensor(**_sensor(f"{source}: sensors[{i}]", x))
             for i, x in enumerate(_list(f"{source}: sensors", top.get("sensors", [])))
@@ -142,10 +144,11 @@ def _sensor(where: str, x) -> dict:
     return d
 
 
-def _train(where: str, value, preload_n: float, s: Scenario):
+def _train(where: str, value, preload_n: float | None, s: Scenario):
     if isinstance(value, str):
         validate.choice("train", value, train_mod.PRESETS)
-        return train_mod.preset(value, s.wheel, preload_n)
+        return s.with_train(value, preload_n).train
+    preload_n = s.preload_n if preload_n is None else preload_n
     wheelsets = []
     for i, w in enumerate(_list(where, value)):
         d = _keys(f"{where}[{i}]", w, WHEELSET_KEYS)

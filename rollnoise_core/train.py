@@ -10,20 +10,30 @@ One rail is simulated. The other rail is taken to be identical and to move ident
 rail, with the unsprung mass and load per wheel; the roll motion of the wheelset and the
 coupling through the axle between the two rails are not modelled [estimate].
 
-Presets (axle layouts of a typical European passenger coach, UIC 567 type, 26.4 m over
-buffers, bogie pivot distance 19 m, axle spacing 2.5 m; the values are representative, not
-those of a particular vehicle):
+Presets. The passenger layouts are those of a typical European passenger coach of the
+UIC 567 type (26.4 m over buffers, bogie pivot distance 19 m, axle spacing 2.5 m); the freight
+layout is that of a four-axle, 60-foot container wagon of the Sgns type (19.74 m over buffers,
+bogie pivot distance 14.2 m, Y25 bogies of 1.8 m wheelbase). The values are representative
+of those vehicle types, not those of a particular vehicle [estimate from published type
+dimensions]:
 
-=============  ======================================  ===========================
-preset         offsets of the wheelsets [m]            length over buffers [m]
-=============  ======================================  ===========================
-wheelset       0                                       (none: a single wheelset)
-bogie          0, 2.5                                  (none)
-coach          0, 2.5, 19, 21.5                        26.4
-short-train    coach, then a second coach 26.4 m       52.8
-               behind: 0, 2.5, 19, 21.5, 26.4, 28.9,
-               45.4, 47.9
-=============  ======================================  ===========================
+=============  ==========================================  ==================  =============
+preset         offsets of the wheelsets [m]                length over         static wheel
+                                                           buffers [m]         load
+=============  ==========================================  ==================  =============
+wheelset       0                                           (none)              the scenario's
+bogie          0, 2.5                                      (none)              the scenario's
+coach          0, 2.5, 19, 21.5                            26.4                the scenario's
+short-train    2 coaches: coach, coach + 26.4              52.8                the scenario's
+eight-car      8 coaches: coach + 26.4 c, c = 0 ... 7      211.2 (32 axles)    the scenario's
+freight-20     20 wagons: 0, 1.8, 14.2, 16.0, + 19.74 c    394.8 (80 axles)    110.4 kN
+=============  ==========================================  ==================  =============
+
+(The coach's bogie pivots are at 1.25 and 20.25 m, 19 m apart, and its outer axles 2.45 m from
+the buffers; the wagon's pivots at 0.9 and 15.1 m, 14.2 m apart, its outer axles 1.87 m from
+the buffers.) The freight preset carries its own load: 22.5 t per axle (EN 15528 line category
+D, the common maximum of European freight lines), 110.4 kN per wheel with g = 9.81 m/s². The
+other presets carry the scenario's ``preload_n``. A scenario's explicit load replaces either.
 """
 
 from __future__ import annotations
@@ -36,7 +46,12 @@ from .wheel import Wheel
 COACH_LENGTH_M = 26.4
 AXLE_SPACING_M = 2.5
 BOGIE_CENTRES_M = 19.0
+WAGON_LENGTH_M = 19.74
+WAGON_AXLE_SPACING_M = 1.8
+WAGON_BOGIE_CENTRES_M = 14.2
+FREIGHT_WHEEL_LOAD_N = 22.5e3 * 9.81 / 2
 MIN_SPACING_M = 1.0
+MAX_WHEELSETS = 128
 
 
 @dataclass(frozen=True)
@@ -70,7 +85,7 @@ class Train:
     def __post_init__(self):
         ws = tuple(self.wheelsets)
         object.__setattr__(self, "wheelsets", ws)
-        validate.integer("train wheelsets (count)", len(ws), 1, 64)
+        validate.integer("train wheelsets (count)", len(ws), 1, MAX_WHEELSETS)
         offsets = [w.offset_m for w in ws]
         if offsets[0] != 0.0:
             raise ValueError(
@@ -115,19 +130,35 @@ def _layout(offsets, name, length_m, wheel: Wheel | None, preload_n: float) -> T
     return Train(tuple(Wheelset(o, wheel, preload_n) for o in offsets), name, length_m)
 
 
-PRESETS = ("wheelset", "bogie", "coach", "short-train")
+def _vehicles(axles: tuple[float, ...], length_m: float, n: int) -> tuple[float, ...]:
+    """The axle offsets of ``n`` identical vehicles coupled buffer to buffer."""
+    return tuple(c * length_m + o for c in range(n) for o in axles)
 
 
-def preset(name: str, wheel: Wheel | None = None, preload_n: float = 65e3) -> Train:
-    """A preset train (module docstring), every wheelset with ``wheel`` and ``preload_n``."""
+_COACH = (0.0, AXLE_SPACING_M, BOGIE_CENTRES_M, BOGIE_CENTRES_M + AXLE_SPACING_M)
+_WAGON = (0.0, WAGON_AXLE_SPACING_M, WAGON_BOGIE_CENTRES_M, WAGON_BOGIE_CENTRES_M + WAGON_AXLE_SPACING_M)
+#: preset -> (wheelset offsets [m], length over buffers [m], own static wheel load [N] or None)
+_PRESETS = {
+    "wheelset": ((0.0,), 0.0, None),
+    "bogie": (_COACH[:2], 0.0, None),
+    "coach": (_COACH, COACH_LENGTH_M, None),
+    "short-train": (_vehicles(_COACH, COACH_LENGTH_M, 2), 2 * COACH_LENGTH_M, None),
+    "eight-car": (_vehicles(_COACH, COACH_LENGTH_M, 8), 8 * COACH_LENGTH_M, None),
+    "freight-20": (_vehicles(_WAGON, WAGON_LENGTH_M, 20), 20 * WAGON_LENGTH_M, FREIGHT_WHEEL_LOAD_N),
+}
+PRESETS = tuple(_PRESETS)
+
+
+def nominal_load_n(name: str) -> float | None:
+    """The preset's own static wheel load [N] (module docstring), or None: the scenario's."""
     validate.choice("train", name, PRESETS)
-    coach = (0.0, AXLE_SPACING_M, BOGIE_CENTRES_M, BOGIE_CENTRES_M + AXLE_SPACING_M)
-    if name == "wheelset":
-        return _layout((0.0,), name, 0.0, wheel, preload_n)
-    if name == "bogie":
-        return _layout(coach[:2], name, 0.0, wheel, preload_n)
-    if name == "coach":
-        return _layout(coach, name, COACH_LENGTH_M, wheel, preload_n)
-    return _layout(
-        coach + tuple(o + COACH_LENGTH_M for o in coach), name, 2 * COACH_LENGTH_M, wheel, preload_n
-    )
+    return _PRESETS[name][2]
+
+
+def preset(name: str, wheel: Wheel | None = None, preload_n: float | None = None) -> Train:
+    """A preset train (module docstring), every wheelset with ``wheel`` and ``preload_n`` [N]
+    (None: the preset's own load, 65 kN for those that have none)."""
+    validate.choice("train", name, PRESETS)
+    offsets, length_m, own = _PRESETS[name]
+    load = preload_n if preload_n is not None else (own or 65e3)
+    return _layout(offsets, name, length_m, wheel, load)

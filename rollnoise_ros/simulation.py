@@ -18,7 +18,7 @@ import copy
 import math
 import time
 
-from rollnoise_core import scenario_file, train
+from rollnoise_core import scenario_file
 from rollnoise_core.microphone import MicrophonePosition, start_position
 from rollnoise_core.runs import MicrophoneStream
 from rollnoise_core.scenario import from_parameters
@@ -175,7 +175,7 @@ def scenario_from(values: dict, base=None):
         return s
     if values["train"] == "wheelset":
         return s
-    return s.replace(train=train.preset(values["train"], wheel=s.wheel, preload_n=s.preload_n))
+    return s.with_train(values["train"])
 
 
 def load_base(p: dict, given=()):

@@ -55,7 +55,7 @@ import time
 from datetime import datetime, timezone
 from pathlib import Path
 
-from rollnoise_core import fileio, options, scenario_file, train, validate
+from rollnoise_core import fileio, options, scenario_file, validate
 from rollnoise_core.scenario import from_parameters
 from rollnoise_ros import report, rosenv
 from rollnoise_ros import topics as T
@@ -207,7 +207,7 @@ def run_scenario(a):
         s = from_parameters(a.case, a.speed_kmh, a.pad_stiffness_npm, a.roughness_offset_db)
         if a.train == "wheelset":
             return s
-        return s.replace(train=train.preset(a.train, wheel=s.wheel, preload_n=s.preload_n))
+        return s.with_train(a.train)
     base = scenario_file.load(a.scenario)
     return from_parameters("", a.speed_kmh, a.pad_stiffness_npm, a.roughness_offset_db, base=base)
 

@@ -59,6 +59,16 @@ def test_explicit_wheelsets_keep_their_own_preload(tmp_path):
     assert [w.preload_n for w in s.wheelsets] == [60000.0, 80000.0]
 
 
+def test_a_freight_preset_carries_its_own_load_unless_the_file_gives_one(tmp_path):
+    own = scenario_file.load(_write(tmp_path, "train: freight-20\n"))
+    assert own.preload_n == pytest.approx(train.FREIGHT_WHEEL_LOAD_N) and len(own.wheelsets) == 80
+    assert {w.preload_n for w in own.wheelsets} == {own.preload_n}
+    given = scenario_file.load(_write(tmp_path, "preload_n: 100000\ntrain: freight-20\n"))
+    assert given.preload_n == 100000.0 and {w.preload_n for w in given.wheelsets} == {100000.0}
+    coach = scenario_file.load(_write(tmp_path, "train: eight-car\n"))
+    assert coach.preload_n == 65000.0 and len(coach.wheelsets) == 32
+
+
 @pytest.mark.parametrize(
     "path", sorted(p for p in EXAMPLES.glob("*.yaml") if not p.name.startswith("sweep")), ids=lambda p: p.name
 )

@@ -21,6 +21,30 @@ def test_presets_have_the_documented_layouts():
     assert short.length_m == pytest.approx(52.8)
 
 
+def test_whole_train_presets_have_the_documented_layouts_and_loads():
+    """eight-car: 8 coaches buffer to buffer; freight-20: 20 wagons with 14.2 m bogie pivots,
+    1.8 m bogies, at 22.5 t per axle (train.py)."""
+    eight, coach = train.preset("eight-car"), train.preset("coach").offsets_m
+    assert eight.n_wheelsets == 32 and eight.length_m == pytest.approx(8 * 26.4)
+    for c in range(8):
+        assert np.allclose(np.array(eight.offsets_m[4 * c : 4 * c + 4]) - 26.4 * c, coach, atol=1e-12)
+    assert train.nominal_load_n("eight-car") is None
+    freight = train.preset("freight-20")
+    offs = np.array(freight.offsets_m).reshape(20, 4)
+    assert freight.n_wheelsets == 80 and freight.length_m == pytest.approx(20 * 19.74)
+    assert np.allclose(np.diff(offs[:, 0]), 19.74) and np.allclose(offs[:, 1] - offs[:, 0], 1.8)
+    pivots = (offs[:, 2] + offs[:, 3]) / 2 - (offs[:, 0] + offs[:, 1]) / 2
+    assert np.allclose(pivots, 14.2)
+    load = 22.5e3 * 9.81 / 2
+    assert all(w.preload_n == pytest.approx(load) for w in freight.wheelsets)
+    assert train.preset("freight-20", preload_n=90e3).wheelsets[-1].preload_n == 90e3
+    # the scenario's way in: the preset's own load is the reference wheel's too, unless given
+    s = rc.case("stiff-300")
+    assert s.with_train("freight-20").preload_n == pytest.approx(load)
+    assert s.with_train("freight-20", 100e3).train.wheelsets[7].preload_n == 100e3
+    assert s.replace(preload_n=70e3).with_train("eight-car").train.wheelsets[31].preload_n == 70e3
+
+
 def test_each_wheelset_carries_its_own_wheel_and_load():
     heavy = Wheel(mass_kg=900.0)
     t = train.preset("bogie").with_wheel(heavy, preload_n=80e3)
