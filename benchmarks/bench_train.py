@@ -11,6 +11,8 @@ per band, and a long coupled run.
 * the cost of one added sensor as a fraction of one wheel (the coach's cost per wheelset);
 * the rail coupling: a bogie with and without the moving-to-moving coupling, same roughness,
   1/3-octave levels of the contact force and the rail acceleration at each contact;
+* an 8-car train (32 wheelsets) with the coupling off: today's lower bound for whole trains,
+  and the number of couplings the full computation would carry;
 * a coupled bogie over 1 h simulated (``--quick``: 2 min): peak force, rms per segment.
 
 Run: python benchmarks/bench_train.py [--quick]
@@ -146,6 +148,26 @@ def long_run(seconds: float, segments: int = 6):
     print(f" lost-contact samples {sim.lost_contact_samples}; {wall:.0f} s wall ({seconds / wall:.0f}x RT)")
 
 
+def whole_train(single_ns: float, seconds: float):
+    """An 8-car train (32 wheelsets) with the moving-to-moving coupling off: the lower bound of
+    today's engine, beside the size of the coupling the full computation would carry."""
+    s = from_parameters("stiff-300", speed_kmh=200.0).with_train("eight-car")
+    offsets = s.train.offsets_m
+    seps = {round(b - a, 9) for a in offsets for b in offsets if a != b}
+    sim = Simulator(s, fs_hz=FS, seed=0, coupling=False)
+    sim.advance(int(0.5 * FS))
+    n = int(seconds * FS) // CHUNK
+    t0 = time.perf_counter()
+    for _ in range(n):
+        sim.advance(CHUNK)
+    ns = (time.perf_counter() - t0) / (n * CHUNK) * 1e9
+    print(f"\nEight-car train (32 wheelsets) at 200 km/h, stiff pads, coupling off ({seconds:g} s):")
+    rt = 1e9 / (ns * FS)
+    print(f"  {ns:.0f} ns per sample ({rt:.1f}x real time), {ns / single_ns:.1f}x one wheel alone")
+    pairs = len(offsets) * (len(offsets) - 1)
+    print(f"  the full coupling: {pairs} ordered pairs, {len(seps)} distinct separations")
+
+
 def main(quick: bool):
     repeats = 2 if quick else 5
     one = Simulator(from_parameters("stiff-300", speed_kmh=200.0), fs_hz=FS, seed=0)
@@ -169,6 +191,7 @@ def main(quick: bool):
     print(f"  per trackside sensor: {per_sensor:.0f} ns = {per_sensor / wheel:.1%} of one wheel", end="")
     print(f" (the first: {first:.0f} ns, incl. the shared force decimation)")
     print(f"  4 axle-box chains at 12.8 kHz: {chains:.0f} ns ({chains / 4:.0f} ns each)")
+    whole_train(single, 2.0 if quick else 8.0)
     coupling_table(8.0 if quick else 32.0)
     long_run(120.0 if quick else 3600.0)
 
