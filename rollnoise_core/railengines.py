@@ -148,14 +148,25 @@ class HarmonicRail:
             contact_stiffness_npm=s.contact_stiffness,
         )
 
-    def _models(self, s: Scenario, progress=None):
-        """Rail models: the contact's own and one per distinct separation of two wheelsets."""
+    def _pairs(self, s: Scenario, coupled: bool = True) -> list[tuple[int, int]]:
+        """The ordered pairs (receiver a, source b) of distinct wheelsets that the rail couples
+        (``coupled``), or those that it leaves out (Simulator's coupling and coupling_reach_m)."""
         offsets = [w.offset_m for w in s.wheelsets]
-        seps = sorted(
-            {round(offsets[b] - offsets[a], 9) for a in range(self.n_w) for b in range(self.n_w) if a != b}
-        )
+        reach = self.sim.coupling_reach
+
+        def kept(a, b):
+            return self.sim.coupling and (reach is None or abs(offsets[b] - offsets[a]) <= reach + 1e-9)
+
+        pairs = [(a, b) for a in range(self.n_w) for b in range(self.n_w) if a != b]
+        return [(a, b) for a, b in pairs if kept(a, b) == coupled]
+
+    def _models(self, s: Scenario, progress=None):
+        """Rail models: the contact's own and one per distinct separation of two coupled
+        wheelsets."""
+        offsets = [w.offset_m for w in s.wheelsets]
+        seps = sorted({round(offsets[b] - offsets[a], 9) for a, b in self._pairs(s)})
         models = {0.0: railfit.rail_model(s.track, self._spec(s, 0.0), progress, self.sim.use_cache)}
-        for sep in seps if self.sim.coupling else ():
+        for sep in seps:
             models[sep] = railfit.rail_model(s.track, self._spec(s, sep), None, self.sim.use_cache)
         return models
 
@@ -179,41 +190,39 @@ class HarmonicRail:
         d = s.track.spacing_m
         step = 2.0 * np.pi * sim._speed(s) / sim.fs / d  # reference phase advance per sample
         offsets = [w.offset_m for w in s.wheelsets]
-        self._cross_heads(models, offsets)
+        pairs = self._pairs(s)
+        self._cross_heads(models, offsets, pairs)
+        self.left_out = left_out(s, self._pairs(s, coupled=False), sim.f_max)
         cols, groups = [], []
         n = 0
-        for a in range(self.n_w):
-            for b in range(self.n_w):
-                if a != b and not self.sim.coupling:
-                    continue
-                model = own if a == b else models[round(offsets[b] - offsets[a], 9)]
-                if model.n_states == 0:
-                    continue
-                dly = self.k if a == b else 1
-                m = model.harmonic
-                col = np.zeros((kernels.N_B, m.size))
-                col[kernels.B_L_RE], col[kernels.B_L_IM] = model.pole.real, model.pole.imag
-                # the source's phase relative to the reference position (kernels.run_harmonic)
-                w = model.weight_residue * np.exp(-2j * np.pi * m * offsets[b] / d)
-                col[kernels.B_W_RE], col[kernels.B_W_IM] = w.real, w.imag
-                theta = self.theta[(sim._eng_index - dly) % self.hist]  # phase of the next input
-                col[kernels.B_PH_RE], col[kernels.B_PH_IM] = np.cos(m * theta), np.sin(m * theta)
-                col[kernels.B_RT_RE], col[kernels.B_RT_IM] = np.cos(m * step), np.sin(m * step)
-                col[kernels.B_SEL] = m > 0
-                col[kernels.B_HARM] = m
-                cols.append(col)
-                groups.append((n, n + m.size, a, b, dly))
-                n += m.size
+        for a, b in sorted([(a, a) for a in range(self.n_w)] + pairs):
+            model = own if a == b else models[round(offsets[b] - offsets[a], 9)]
+            if model.n_states == 0:
+                continue
+            dly = self.k if a == b else 1
+            m = model.harmonic
+            col = np.zeros((kernels.N_B, m.size))
+            col[kernels.B_L_RE], col[kernels.B_L_IM] = model.pole.real, model.pole.imag
+            # the source's phase relative to the reference position (kernels.run_harmonic)
+            w = model.weight_residue * np.exp(-2j * np.pi * m * offsets[b] / d)
+            col[kernels.B_W_RE], col[kernels.B_W_IM] = w.real, w.imag
+            theta = self.theta[(sim._eng_index - dly) % self.hist]  # phase of the next input
+            col[kernels.B_PH_RE], col[kernels.B_PH_IM] = np.cos(m * theta), np.sin(m * theta)
+            col[kernels.B_RT_RE], col[kernels.B_RT_IM] = np.cos(m * step), np.sin(m * step)
+            col[kernels.B_SEL] = m > 0
+            col[kernels.B_HARM] = m
+            cols.append(col)
+            groups.append((n, n + m.size, a, b, dly))
+            n += m.size
         self.current = (
             np.concatenate(cols, axis=1) if cols else np.zeros((kernels.N_B, 0)),
             np.array(groups, np.int64).reshape(-1, kernels.N_Q).T.copy(),
         )
         self._assemble()
 
-    def _cross_heads(self, models, offsets):
+    def _cross_heads(self, models, offsets, pairs):
         """The heads of the couplings between wheels (kernels.run_harmonic): one table per
-        ordered pair, its rows the source phases, a wrap row and the bay average."""
-        pairs = [(a, b) for a in range(self.n_w) for b in range(self.n_w) if a != b and self.sim.coupling]
+        coupled ordered pair, its rows the source phases, a wrap row and the bay average."""
         heads = [models[round(offsets[b] - offsets[a], 9)] for a, b in pairs]
         rows = heads[0].head.shape[0] if heads else 1
         width = max([m.head.shape[1] for m in heads], default=0) + kernels.GROUP
@@ -352,6 +361,8 @@ class HarmonicRail:
             "own_states": own.n_states,
             "harmonics": [int(m) for m in own.harmonics],
             "fit_error_db": own.fit_error_db,
+            "coupling_reach_m": self.sim.coupling_reach,
+            "coupling_left_out": self.left_out,
             "couplings": {  # by the receiver's position relative to the source [m]
                 f"{sep:g}": {
                     "onset_lag": m.onset,
@@ -364,6 +375,30 @@ class HarmonicRail:
                 if sep != 0.0
             },
         }
+
+
+LEFT_OUT_NEAREST = 8  # left-out couplings estimated: the nearest separations
+
+
+def left_out(s: Scenario, pairs, f_max_hz: float) -> dict:
+    """What a coupling reach leaves out: the number of ordered pairs, and an estimate of the
+    largest left-out coupling, the transfer receptance of the periodic track (stationary load,
+    physics.md §2.5) at the separation relative to the point receptance, max over 20 Hz to
+    ``f_max_hz`` [dB] (and where), over the ``LEFT_OUT_NEAREST`` nearest left-out separations
+    (the coupling decays with distance)."""
+    if not pairs:
+        return {"pairs": 0}
+    offsets = [w.offset_m for w in s.wheelsets]
+    seps = sorted({round(abs(offsets[b] - offsets[a]), 9) for a, b in pairs})[:LEFT_OUT_NEAREST]
+    f = np.geomspace(20.0, f_max_hz, 200)
+    x0 = s.track.spacing_m / 2
+    point = np.abs(track.receptance(s.track, f, x0, x0, support="discrete"))
+    worst = (-np.inf, 0.0, 0.0)
+    for sep in seps:
+        level = 20 * np.log10(np.abs(track.receptance(s.track, f, x0, x0 + sep, support="discrete")) / point)
+        i = int(np.argmax(level))
+        worst = max(worst, (float(level[i]), sep, float(f[i])))
+    return {"pairs": len(pairs), "largest_db": worst[0], "at_separation_m": worst[1], "at_hz": worst[2]}
 
 
 def ir_truncation_error(

@@ -65,6 +65,7 @@ from .railengines import FIT_FACTOR, HarmonicRail, TableRail, ir_truncation_erro
 from .scenario import Scenario
 from .sensors import WHEELSET_QUANTITIES
 from .span import Span
+from .train import MIN_SPACING_M
 
 QUANTITIES = WHEELSET_QUANTITIES
 QUANTITY_NAMES = tuple(q for q, _ in QUANTITIES)
@@ -169,6 +170,26 @@ def contact_params(s: Scenario, c_wheel, c_rigid, params: np.ndarray) -> None:
         par[kernels.P_Y_W_CONST] = c_rigid[a] * ws.preload_n
 
 
+def _coupling_options(coupling, coupling_reach_m) -> tuple[bool, float | None]:
+    """The Simulator's ``coupling`` and ``coupling_reach_m``, checked."""
+    if not isinstance(coupling, bool):
+        raise ValueError(f"coupling = {coupling!r}: must be True or False")
+    if coupling_reach_m is None:
+        return coupling, None
+    return coupling, validate.in_range("coupling_reach_m", coupling_reach_m, MIN_SPACING_M, 5000.0, "m")
+
+
+def _check_train(scenario: Scenario, engine: str) -> None:
+    """A train needs the harmonic engine and moving contacts."""
+    n = len(scenario.wheelsets)
+    if engine == "table" and n > 1:
+        raise ValueError(
+            f"engine = 'table': simulates one wheelset, the train has {n}; use engine = 'harmonic'"
+        )
+    if scenario.kinematics == "stationary" and n > 1:
+        raise ValueError("kinematics = 'stationary': needs a single wheelset (train = None)")
+
+
 class Simulator:
     """Streaming time-domain simulator: ``advance(n)`` returns the next n samples as a
     :class:`~rollnoise_core.span.Span`: a :class:`~rollnoise_core.chunk.Chunk` with the
@@ -182,7 +203,11 @@ class Simulator:
     top of the band the outputs must be valid in (fs >= 2.5 f_max); x_contact_m: contact
     position in the bay for stationary kinematics (default midspan); x_start_m: track position
     of the leading wheelset at sample 0 [m]; engine: ``harmonic`` or ``table`` (one wheelset);
-    progress: callable(fraction) shown while the rail is built.
+    progress: callable(fraction) shown while the rail is built; coupling: the rail coupling
+    between wheelsets (docs/engine.md §4.6); coupling_reach_m: couple only wheelsets at most
+    this far apart [m], >= 1 (None: every pair, the reference; the largest coupling left out is
+    estimated in ``stats["rail"]["coupling_left_out"]``); sensor_reach_m: the trackside
+    sensors see wheels within this distance [m].
     """
 
     def __init__(
@@ -203,6 +228,7 @@ class Simulator:
         x_start_m: float | None = None,
         coupling: bool = True,
         sensor_reach_m: float = SENSOR_REACH_M,
+        coupling_reach_m: float | None = None,
     ):
         if not isinstance(scenario, Scenario):
             raise ValueError(f"scenario = {type(scenario).__name__}: must be a rollnoise_core.Scenario")
@@ -227,22 +253,14 @@ class Simulator:
             if x_contact_m is None
             else validate.finite("x_contact_m", x_contact_m, "m")
         )
-        if not isinstance(coupling, bool):
-            raise ValueError(f"coupling = {coupling!r}: must be True or False")
-        self.coupling = coupling
+        self.coupling, self.coupling_reach = _coupling_options(coupling, coupling_reach_m)
         self.sensor_reach = validate.in_range("sensor_reach_m", sensor_reach_m, 2.0, 200.0, "m")
         if x_start_m is None:
             x_start_m = self.default_x_start(scenario, ramp_s, self.sensor_reach)
         self.x_start = validate.in_range("x_start_m", x_start_m, -1e7, 1e7, "m")
         self.progress = progress
         self.use_cache = use_cache
-        if self.engine == "table" and len(scenario.wheelsets) > 1:
-            raise ValueError(
-                f"engine = 'table': simulates one wheelset, the train has {len(scenario.wheelsets)}; "
-                "use engine = 'harmonic'"
-            )
-        if scenario.kinematics == "stationary" and len(scenario.wheelsets) > 1:
-            raise ValueError("kinematics = 'stationary': needs a single wheelset (train = None)")
+        _check_train(scenario, self.engine)
         check_runnable(scenario, self.fs, self.n_lags, self.f_max)
         chans = channel_names(len(scenario.wheelsets))
         self.names = tuple(c[0] for c in chans)

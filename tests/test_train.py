@@ -90,3 +90,64 @@ def test_train_output_does_not_depend_on_chunk_sizes(speed_kmh):
     ref = run([1024])
     assert np.array_equal(run([1, 7, 333, 4093]), ref)
     assert np.array_equal(run([12000]), ref)
+
+
+SMALL = {"fs_hz": 12800.0, "f_max_hz": 5000.0, "ir_length_s": 0.02}  # fast tables
+
+
+def test_a_coupling_reach_leaves_out_the_far_pairs_and_counts_them():
+    """Below the bogie's 2.5 m a coach runs uncoupled, bit for bit, with its 12 pairs counted as
+    left out; at 2.5 m its 4 bogie pairs are kept and the nearest left-out separation (16.5 m)
+    carries the largest estimate; a reach below 1 m is refused with one line."""
+    s = rc.case("stiff-300").with_train("coach")
+
+    def run(**kw):
+        sim = Simulator(s, seed=2, ramp_s=0.05, **SMALL, **kw)
+        return sim, sim.advance(2048).chunk.data
+
+    sim_off, off = run(coupling=False)
+    sim_near, near = run(coupling_reach_m=1.5)
+    assert np.array_equal(near, off)
+    assert sim_near.stats["rail"]["coupling_left_out"]["pairs"] == 12
+    assert (
+        sim_near.stats["rail"]["couplings"] == {}
+        and sim_off.stats["rail"]["coupling_left_out"]["pairs"] == 12
+    )
+    bogies, _ = run(coupling_reach_m=2.5)
+    lo = bogies.stats["rail"]["coupling_left_out"]
+    assert lo["pairs"] == 8 and lo["at_separation_m"] == 16.5 and lo["largest_db"] < 0
+    assert set(bogies.stats["rail"]["couplings"]) == {"2.5", "-2.5"}
+    full, _ = run()
+    assert (
+        full.stats["rail"]["coupling_left_out"] == {"pairs": 0} and len(full.stats["rail"]["couplings"]) == 8
+    )
+    with pytest.raises(ValueError, match=r"^coupling_reach_m = 0.5: must be in \[1, 5000\] m"):
+        Simulator(s, coupling_reach_m=0.5)
+
+
+@pytest.mark.slow
+def test_a_coach_coupled_within_its_bogies_stays_within_0_3_db_on_stiff_pads():
+    """A coach at 200 km/h on stiff pads with coupling_reach_m = 10 (the 16.5-21.5 m couplings
+    left out) against every coupling, same roughness, 6 s: the contact force and the rail
+    acceleration of every wheelset per 1/3-octave band, 100 Hz - 5 kHz, within 0.3 dB
+    (docs/engine.md §4.6 has the soft-pad figure, where this reach is not enough)."""
+    from rollnoise_core import spectra
+    from rollnoise_core.scenario import from_parameters
+
+    s = from_parameters("stiff-300", speed_kmh=200.0).with_train("coach")
+    centres = spectra.third_octave_centres(100.0, 5000.0)
+    names = [f"wheelset_{k}/{q}" for k in range(4) for q in ("contact_force", "rail_acceleration")]
+    levels = []
+    for reach in (None, 10.0):
+        sim = Simulator(s, seed=3, coupling_reach_m=reach)
+        sim.advance(12800)
+        c = sim.advance(6 * 25600).chunk
+        kind = {n: "force" if n.endswith("force") else "acceleration" for n in names}
+        levels.append(
+            {
+                n: spectra.band_levels(*spectra.welch(c[n] - c[n].mean(), 25600.0, 8192), centres, kind[n])
+                for n in names
+            }
+        )
+    worst = max(float(np.max(np.abs(levels[1][n] - levels[0][n]))) for n in names)
+    assert worst < 0.3
