@@ -11,8 +11,10 @@ per band, and a long coupled run.
 * the cost of one added sensor as a fraction of one wheel (the coach's cost per wheelset);
 * the rail coupling: a bogie with and without the moving-to-moving coupling, same roughness,
   1/3-octave levels of the contact force and the rail acceleration at each contact;
-* an 8-car train (32 wheelsets) with the coupling off: today's lower bound for whole trains,
-  and the number of couplings the full computation would carry;
+* a coach with the coupling limited to 10 m (its bogies) against every coupling: the band
+  error and the cost, stiff and soft pads;
+* an 8-car train (32 wheelsets) with the coupling off, limited to 3 m and to 10 m, and the
+  number of couplings the full computation would carry;
 * a coupled bogie over 1 h simulated (``--quick``: 2 min): peak force, rms per segment.
 
 Run: python benchmarks/bench_train.py [--quick]
@@ -148,34 +150,81 @@ def long_run(seconds: float, segments: int = 6):
     print(f" lost-contact samples {sim.lost_contact_samples}; {wall:.0f} s wall ({seconds / wall:.0f}x RT)")
 
 
-def whole_train(single_ns: float, seconds: float):
-    """An 8-car train (32 wheelsets) with the moving-to-moving coupling off: the lower bound of
-    today's engine, beside the size of the coupling the full computation would carry."""
-    s = from_parameters("stiff-300", speed_kmh=200.0).with_train("eight-car")
-    offsets = s.train.offsets_m
-    seps = {round(b - a, 9) for a in offsets for b in offsets if a != b}
-    sim = Simulator(s, fs_hz=FS, seed=0, coupling=False)
-    sim.advance(int(0.5 * FS))
-    n = int(seconds * FS) // CHUNK
+def _ns_per_sample(sim: Simulator, seconds: float) -> float:
+    sim.advance(int(0.25 * FS))
+    n = max(1, int(seconds * FS) // CHUNK)
     t0 = time.perf_counter()
     for _ in range(n):
         sim.advance(CHUNK)
-    ns = (time.perf_counter() - t0) / (n * CHUNK) * 1e9
-    print(f"\nEight-car train (32 wheelsets) at 200 km/h, stiff pads, coupling off ({seconds:g} s):")
-    rt = 1e9 / (ns * FS)
-    print(f"  {ns:.0f} ns per sample ({rt:.1f}x real time), {ns / single_ns:.1f}x one wheel alone")
+    return (time.perf_counter() - t0) / (n * CHUNK) * 1e9
+
+
+def whole_train(single_ns: float, seconds: float):
+    """An 8-car train (32 wheelsets) with the coupling off, within the bogies (reach 3 m) and
+    up to the neighbouring coach's bogie (10 m), beside the size of the full coupling."""
+    s = from_parameters("stiff-300", speed_kmh=200.0).with_train("eight-car")
+    offsets = s.train.offsets_m
+    seps = {round(b - a, 9) for a in offsets for b in offsets if a != b}
+    print(f"\nEight-car train (32 wheelsets) at 200 km/h, stiff pads, no sensors ({seconds:g} s each):")
+    for label, kw in (
+        ("coupling off", {"coupling": False}),
+        ("coupling_reach_m 3", {"coupling_reach_m": 3.0}),
+        ("coupling_reach_m 10", {"coupling_reach_m": 10.0}),
+    ):
+        sim = Simulator(s, fs_hz=FS, seed=0, **kw)
+        ns = _ns_per_sample(sim, seconds)
+        left = sim.stats["rail"]["coupling_left_out"]
+        print(
+            f"  {label:20s} {ns:6.0f} ns per sample ({1e9 / (ns * FS):4.1f}x real time), "
+            f"{ns / single_ns:4.1f}x one wheel alone; left out {left['pairs']} pairs, "
+            f"largest {left['largest_db']:+.1f} dB at {left['at_separation_m']:g} m"
+        )
     pairs = len(offsets) * (len(offsets) - 1)
-    print(f"  the full coupling: {pairs} ordered pairs, {len(seps)} distinct separations")
+    print(f"  the full coupling: {pairs} ordered pairs, {len(seps)} distinct separations (not run)")
+
+
+def reach_errors(seconds: float):
+    """A coach at 200 km/h with the coupling within 10 m (its bogies) against every coupling,
+    same roughness: the largest 1/3-octave band difference, 100 Hz - 5 kHz, of the contact
+    force and the rail acceleration over the wheelsets, and the cost of each."""
+    centres = spectra.third_octave_centres(100.0, 5000.0)
+    names = [f"wheelset_{k}/{q}" for k in range(4) for q in ("contact_force", "rail_acceleration")]
+    print(f"\nCoach at 200 km/h, coupling_reach_m 10 against every coupling ({seconds:g} s):")
+    for case_name in ("stiff-300", "soft-300"):
+        s = from_parameters(case_name, speed_kmh=200.0).with_train("coach")
+        levels, cost = [], []
+        for reach in (None, 10.0):
+            sim = Simulator(s, fs_hz=FS, seed=3, coupling_reach_m=reach)
+            sim.advance(int(0.5 * FS))
+            t0 = time.perf_counter()
+            c = sim.advance(int(seconds * FS)).chunk
+            cost.append((time.perf_counter() - t0) / (seconds * FS) * 1e9)
+            kind = {n: "force" if n.endswith("force") else "acceleration" for n in names}
+            levels.append(
+                {
+                    n: spectra.band_levels(*spectra.welch(c[n] - c[n].mean(), FS, 8192), centres, kind[n])
+                    for n in names
+                }
+            )
+        err = {n: float(np.max(np.abs(levels[1][n] - levels[0][n]))) for n in names}
+        worst = max(err, key=err.get)
+        left = sim.stats["rail"]["coupling_left_out"]
+        print(
+            f"  {case_name}: largest band difference {err[worst]:.2f} dB ({worst}); "
+            f"{cost[0]:.0f} -> {cost[1]:.0f} ns per sample; left-out estimate {left['largest_db']:+.1f} dB"
+        )
 
 
 def main(quick: bool):
     repeats = 2 if quick else 5
     one = Simulator(from_parameters("stiff-300", speed_kmh=200.0), fs_hz=FS, seed=0)
     one.advance(int(FS))
-    t0 = time.perf_counter()
-    for _ in range(8):
-        one.advance(CHUNK)
-    single = (time.perf_counter() - t0) / (8 * CHUNK) * 1e9
+    single = np.inf
+    for _ in range(5):  # the minimum of five passes: the machine is shared
+        t0 = time.perf_counter()
+        for _ in range(8):
+            one.advance(CHUNK)
+        single = min(single, (time.perf_counter() - t0) / (8 * CHUNK) * 1e9)
     best = passage_costs(repeats)
     print(
         f"Coach at 200 km/h over stiff pads, 25.6 kHz, all wheels within reach of the sensors"
@@ -191,7 +240,8 @@ def main(quick: bool):
     print(f"  per trackside sensor: {per_sensor:.0f} ns = {per_sensor / wheel:.1%} of one wheel", end="")
     print(f" (the first: {first:.0f} ns, incl. the shared force decimation)")
     print(f"  4 axle-box chains at 12.8 kHz: {chains:.0f} ns ({chains / 4:.0f} ns each)")
-    whole_train(single, 2.0 if quick else 8.0)
+    reach_errors(6.0 if quick else 24.0)
+    whole_train(single, 1.0 if quick else 4.0)
     coupling_table(8.0 if quick else 32.0)
     long_run(120.0 if quick else 3600.0)
 
