@@ -55,8 +55,11 @@ def test_the_fit_holds_each_harmonic_at_its_sleeper_passing_frequency():
         assert abs(ym - ye) < 0.01 * abs(ye), order
 
 
+_LONG = pytest.mark.validate  # long: make validate (README, Validation)
+
+
 @pytest.mark.slow
-@pytest.mark.parametrize("offset", [2.5, -2.5, 19.0])
+@pytest.mark.parametrize("offset", [2.5, pytest.param(-2.5, marks=_LONG), pytest.param(19.0, marks=_LONG)])
 def test_wheel_to_wheel_kernel_against_the_exact_table(offset):
     """The coupling of two wheelsets 2.5 m apart (a bogie, both ways: head and poles) and 19 m
     apart (the bogies of a coach: the table up to fit_lags, no poles) against an exact table
@@ -84,7 +87,9 @@ def test_wheel_to_wheel_kernel_against_the_exact_table(offset):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", list(rc.CASE_NAMES))
+@pytest.mark.parametrize(
+    "name", [n if n.endswith("-300") else pytest.param(n, marks=_LONG) for n in rc.CASE_NAMES]
+)
 def test_paper_cases_agree_with_the_converged_table_engine_within_0_2_db(name):
     """Force, rail and wheel per 1/3-octave band, 50 Hz - 5 kHz, same roughness: the force and
     the wheel acceleration in every band; the rail acceleration at the moving contact up to
