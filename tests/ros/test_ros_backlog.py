@@ -36,14 +36,19 @@ def test_stopped_consumers_report_what_they_lost(tmp_path, procs):
     pids = node_pids(up.p.pid)
     warns = {}
     with H.RosNode("test_backlog") as rn:
+        heard = set()
 
         def on_diag(arr):
             for st in arr.status:
+                heard.add(st.name.split(":")[0])
                 if st.level == DiagnosticStatus.WARN:
                     warns.setdefault(st.name, st.message)
 
         rn.node.create_subscription(DiagnosticArray, T.DIAGNOSTICS_TOPIC, on_diag, T.qos("diagnostics"))
-        rn.spin_for(1.5)
+        # the WARN of a loss is sent once: this subscription must have matched both consumers'
+        # diagnostics before they stop (a stopped process finishes no discovery)
+        rn.spin_until(lambda: {"record", "spectra"} <= heard, 30, "the consumers' diagnostics")
+        rn.spin_for(0.5)
         for name in ("record", "spectra"):
             os.kill(pids[name], signal.SIGSTOP)
         time.sleep(3.5)  # 87 chunks per topic: more than the publisher keeps (CHUNK_DEPTH 50)
