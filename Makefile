@@ -53,12 +53,13 @@ figures: $(STAMP)
 # ones; its output follows the parallel part's), then the serial tests alone (stopped and
 # killed processes, the sweep cluster, real-time pacing: pyproject.toml's markers).
 # --dist loadfile keeps a module's tests on one worker (they share its module-level runs).
-# All parts share one temporary table cache (removed after).
+# The two pytest parts share one temporary table cache (removed after); the bounds-checked run
+# has its own, since its kernels build tables that differ in the last bits.
 BOUNDSCHECK = NUMBA_BOUNDSCHECK=1 NUMBA_CACHE_DIR=$(abspath build/numba-boundscheck) \
               $(VENV)/bin/pytest -q -p no:cacheprovider -m kernels tests
 test: lint $(STAMP)
 	cache=$$(mktemp -d /tmp/rollnoise-test-cache-XXXXXX); export ROLLNOISE_CACHE=$$cache; \
-	( $(BOUNDSCHECK) > $$cache/boundscheck.log 2>&1 ) & bc=$$!; \
+	( ROLLNOISE_CACHE=$$cache/boundscheck $(BOUNDSCHECK) > $$cache/boundscheck.log 2>&1 ) & bc=$$!; \
 	$(VENV)/bin/pytest -q -n 2 --dist loadfile -m "not serial and not validate" tests; rc=$$?; \
 	wait $$bc; bc_rc=$$?; echo "-- the kernels with bounds checking (NUMBA_BOUNDSCHECK=1):"; \
 	cat $$cache/boundscheck.log; \
