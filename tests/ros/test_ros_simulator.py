@@ -250,17 +250,22 @@ def test_parameter_changes_mid_stream(tmp_path, procs):
 
         rn.node.create_subscription(Scenario, H.SCENARIO, late.append, T.qos("scenario"))
         rn.spin_until(lambda: late, 10, "latched scenario")
-        # spectra of the new scenario
-        rn.spin_until(
-            lambda: any(
+        # spectra of the new scenario: measured after the change, and the new FD prediction (the
+        # old one is there from the start; under load the new one can come seconds later)
+        centres = spectra.third_octave_centres(50.0, 5000.0)
+        _, fd_want = freqdomain.predict_bands(  # the node's default FD: with the wheel's rigid mass
+            from_parameters("stiff-300", speed_kmh=250.0), 50.0, centres[-1], rigid_mass=True
+        )
+
+        def new_fd(m):
+            return (
                 m.kind == Spectrum.KIND_FD_PREDICTION
                 and m.channel == "wheelset_0/rail_acceleration"
-                and _after(spectra_msgs, v)
-                for m in spectra_msgs
-            ),
-            30,
-            "new spectra",
-        )
+                and m.band_type == Spectrum.BAND_THIRD_OCTAVE
+                and np.allclose(np.frombuffer(m.levels), fd_want["rail_acceleration"], atol=1e-9)
+            )
+
+        rn.spin_until(lambda: _after(spectra_msgs, v) and any(map(new_fd, spectra_msgs)), 60, "new spectra")
         rn.spin_for(0.3)
         sim.signal(signal.SIGINT)
         assert sim.wait(30) == 0, sim.output()
@@ -308,7 +313,6 @@ def test_parameter_changes_mid_stream(tmp_path, procs):
         # ... and equals RunningWelch/welch + band_levels of the same samples offline
         x = col.signal("/rollnoise/wheelset_0/rail_acceleration")
         f, p = spectra.welch(x[last.first_sample_index : last.last_sample_index + 1], FS, 4096, 0.5)
-        centres = spectra.third_octave_centres(50.0, 5000.0)
         offline = spectra.band_levels(f, p, centres, "acceleration")
         assert np.allclose(np.frombuffer(last.levels), offline, rtol=0, atol=1e-9)
         assert np.array_equal(np.frombuffer(last.frequencies), spectra.nominal(centres))
@@ -319,9 +323,6 @@ def test_parameter_changes_mid_stream(tmp_path, procs):
             m
             for m in reversed(chan)
             if m.kind == Spectrum.KIND_FD_PREDICTION and m.band_type == Spectrum.BAND_THIRD_OCTAVE
-        )
-        _, fd_want = freqdomain.predict_bands(  # the node's default FD: with the wheel's rigid mass
-            from_parameters("stiff-300", speed_kmh=250.0), 50.0, centres[-1], rigid_mass=True
         )
         assert np.allclose(np.frombuffer(fd.levels), fd_want["rail_acceleration"], atol=1e-9)
         # a difference is published once the new FD is known, which under load can come after
