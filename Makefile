@@ -46,27 +46,23 @@ figures: $(STAMP)
 	$(VENV)/bin/rollnoise predict --case all --out docs/figures/fd
 	$(VENV)/bin/rollnoise paper --out docs/figures/paper
 
-# lint (ruff: rules and formatting in pyproject.toml), then the whole suite: everything not
-# marked `serial` on 2 pytest-xdist workers (each with its own ROS domain,
-# tests/ros/ros_helpers.py), beside it the numba kernels once with bounds checking (one process
-# that mostly compiles: own numba cache, so that the checked builds never mix with the fast
-# ones; its output follows the parallel part's), then the serial tests alone (stopped and
-# killed processes, the sweep cluster, real-time pacing: pyproject.toml's markers).
+# lint (ruff: rules and formatting in pyproject.toml), the numba kernels once with bounds
+# checking (own numba cache, so that the checked builds never mix with the fast ones; own table
+# cache, since its kernels build tables that differ in the last bits), then the whole suite:
+# everything not marked `serial` on 2 pytest-xdist workers (each with its own ROS domain,
+# tests/ros/ros_helpers.py), then the serial tests alone (stopped and killed processes, the
+# sweep cluster, real-time pacing: pyproject.toml's markers).
 # --dist loadfile keeps a module's tests on one worker (they share its module-level runs).
-# The two pytest parts share one temporary table cache (removed after); the bounds-checked run
-# has its own, since its kernels build tables that differ in the last bits.
-BOUNDSCHECK = NUMBA_BOUNDSCHECK=1 NUMBA_CACHE_DIR=$(abspath build/numba-boundscheck) \
+# Both parts share one temporary table cache (removed after).
+# (The bounds-checked run beside the parallel part instead of before it was tried: 6:06-6:17
+# for the parallel part against 4:24-5:24, so no gain on 2 cores.)
+BOUNDSCHECK = env -u ROLLNOISE_CACHE NUMBA_BOUNDSCHECK=1 NUMBA_CACHE_DIR=$(abspath build/numba-boundscheck) \
               $(VENV)/bin/pytest -q -p no:cacheprovider -m kernels tests
-test: lint $(STAMP)
+test: lint boundscheck
 	cache=$$(mktemp -d /tmp/rollnoise-test-cache-XXXXXX); export ROLLNOISE_CACHE=$$cache; \
-	( ROLLNOISE_CACHE=$$cache/boundscheck $(BOUNDSCHECK) > $$cache/boundscheck.log 2>&1 ) & bc=$$!; \
-	$(VENV)/bin/pytest -q -n 2 --dist loadfile -m "not serial and not validate" tests; rc=$$?; \
-	wait $$bc; bc_rc=$$?; echo "-- the kernels with bounds checking (NUMBA_BOUNDSCHECK=1):"; \
-	cat $$cache/boundscheck.log; \
-	if [ $$rc -eq 0 ] && [ $$bc_rc -eq 0 ]; then \
-		$(VENV)/bin/pytest -q -m "serial and not validate" tests; rc=$$?; \
-	else rc=1; fi; \
-	rm -rf $$cache; exit $$rc
+	$(VENV)/bin/pytest -q -n 2 --dist loadfile -m "not serial and not validate" tests \
+	&& $(VENV)/bin/pytest -q -m "serial and not validate" tests; \
+	rc=$$?; rm -rf $$cache; exit $$rc
 
 # the physics checks that need long runs (pyproject.toml's `validate` marker; README, Validation)
 validate: $(STAMP)
