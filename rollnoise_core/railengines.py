@@ -112,6 +112,7 @@ class HarmonicRail:
         self.fit_lags = max(4 * self.k, int(round(FIT_FACTOR * sim.n_lags)))
         self.hist = self.k + 1
         self.old = None  # (poles, groups, drop index) of an earlier speed, decaying without input
+        self._left_out_key = None  # (track, left-out pairs) of self.left_out
         # phase history of the reference position, extended back at constant speed
         step = sim._speed(s) / sim.fs / s.track.spacing_m
         back = np.arange(-self.hist, 0)
@@ -192,7 +193,9 @@ class HarmonicRail:
         offsets = [w.offset_m for w in s.wheelsets]
         pairs = self._pairs(s)
         self._cross_heads(models, offsets, pairs)
-        self.left_out = left_out(s, self._pairs(s, coupled=False), sim.f_max)
+        out = self._pairs(s, coupled=False)
+        if self._left_out_key != (s.track, out):  # a speed change keeps it: no FD work again
+            self._left_out_key, self.left_out = (s.track, out), left_out(s, out, sim.f_max, sim.support)
         cols, groups = [], []
         n = 0
         for a, b in sorted([(a, a) for a in range(self.n_w)] + pairs):
@@ -380,10 +383,10 @@ class HarmonicRail:
 LEFT_OUT_NEAREST = 8  # left-out couplings estimated: the nearest separations
 
 
-def left_out(s: Scenario, pairs, f_max_hz: float) -> dict:
+def left_out(s: Scenario, pairs, f_max_hz: float, support: str = "discrete") -> dict:
     """What a coupling reach leaves out: the number of ordered pairs, and an estimate of the
-    largest left-out coupling, the transfer receptance of the periodic track (stationary load,
-    physics.md §2.5) at the separation relative to the point receptance, max over 20 Hz to
+    largest left-out coupling, the transfer receptance of the track on ``support`` (stationary
+    load, physics.md §2.5) at the separation relative to the point receptance, max over 20 Hz to
     ``f_max_hz`` [dB] (and where), over the ``LEFT_OUT_NEAREST`` nearest left-out separations
     (the coupling decays with distance)."""
     if not pairs:
@@ -392,10 +395,10 @@ def left_out(s: Scenario, pairs, f_max_hz: float) -> dict:
     seps = sorted({round(abs(offsets[b] - offsets[a]), 9) for a, b in pairs})[:LEFT_OUT_NEAREST]
     f = np.geomspace(20.0, f_max_hz, 200)
     x0 = s.track.spacing_m / 2
-    point = np.abs(track.receptance(s.track, f, x0, x0, support="discrete"))
+    point = np.abs(track.receptance(s.track, f, x0, x0, support=support))
     worst = (-np.inf, 0.0, 0.0)
     for sep in seps:
-        level = 20 * np.log10(np.abs(track.receptance(s.track, f, x0, x0 + sep, support="discrete")) / point)
+        level = 20 * np.log10(np.abs(track.receptance(s.track, f, x0, x0 + sep, support=support)) / point)
         i = int(np.argmax(level))
         worst = max(worst, (float(level[i]), sep, float(f[i])))
     return {"pairs": len(pairs), "largest_db": worst[0], "at_separation_m": worst[1], "at_hz": worst[2]}
