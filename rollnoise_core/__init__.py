@@ -47,6 +47,7 @@ engine: the streaming time-domain model
   railfit      the harmonic engine's rail: head table plus bay-harmonic pole filters, couplings
   railengines  the Simulator's two rail back-ends (table and harmonic) and their loops
   contactinput the roughness each contact rolls over: synthesis, cross-fades, trailing wheelsets
+  seenwheels   which coupling groups of a train are stepped while the trackside sensors see them
   trackside    fixed trackside sensors: the rail's response at a fixed point to the moving forces
   outputstages the Simulator's output stages (trackside sensors, measurement chains) and streams
   span         Span: what one Simulator.advance produces (chunk, streams, events, positions)

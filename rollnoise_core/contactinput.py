@@ -87,8 +87,9 @@ class RoughnessInput:
             self._gain_ramp = None if done + n >= total else (g0, g1, done + n, total)
         return r * gains
 
-    def trailing(self, lead: np.ndarray, i0: int, step_m: float, offsets: np.ndarray, out: np.ndarray):
-        """The rail profile at each trailing wheelset's position (rows 1.. of ``out``): the
+    def trailing(self, lead, i0: int, step_m: float, offsets: np.ndarray, out: np.ndarray, rows=None):
+        """The rail profile at each trailing wheelset's position (rows 1.. of ``out``; only
+        those with ``rows[a]`` when given, the others zero): the
         leading wheelset's samples ``lead`` (from engine sample ``i0``) delayed by offset /
         ``step_m`` (v dt [m]), interpolated with 2 INTERP_HALF taps (constant while the speed
         is: one correlation per wheelset; the delay is at least INTERP_HALF samples for any
@@ -97,6 +98,9 @@ class RoughnessInput:
         self._profile = np.concatenate([self._profile, lead])
         taps = np.arange(-INTERP_HALF + 1, INTERP_HALF + 1)
         for a in range(1, out.shape[0]):
+            if rows is not None and not rows[a]:
+                out[a] = 0.0
+                continue
             # sample i0 reads the profile at i0 - delay: split the delay into whole samples and a
             # fraction once, so that the weights do not depend on i0 (chunk invariance: the
             # rounding of i0 - delay did, for a delay within 1e-12 of a whole number of samples)

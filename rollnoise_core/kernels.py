@@ -360,8 +360,8 @@ def _x_row(pos, scale, rows):
 
 @njit(cache=True, fastmath={"contract", "reassoc"})
 def _late_tails(bk, qx, late, amp, theta_h, slot0, g0, n_t, tails):
-    """tails[recv, t] = the sum of the ``late`` groups into each receiver at samples g0 + t,
-    t < n_t, from inputs already in the rings (run_harmonic)."""
+    """tails[recv, t] = the sum of the ``late`` groups (those of active receivers) into each
+    receiver at samples g0 + t, t < n_t, from inputs already in the rings (run_harmonic)."""
     hist_n = amp.shape[2]
     tails[:, :n_t] = 0.0
     for q in range(qx.shape[1]):
@@ -380,7 +380,7 @@ def _late_tails(bk, qx, late, amp, theta_h, slot0, g0, n_t, tails):
 
 @njit(cache=True, fastmath={"contract", "reassoc"})
 def run_harmonic(model, inp, head, banks, wheel, params, state, out):
-    """Advance the harmonic engine (N wheels) by ``inp.blend.size`` samples, a multiple of
+    """Advance the harmonic engine (N wheels) by ``inp.blend.shape[1]`` samples, a multiple of
     GROUP (and ``inp.index0`` a multiple of GROUP, so that no rounding depends on chunking).
 
     Rail at wheel a (railfit.py, docs/engine.md §4):
@@ -407,15 +407,19 @@ def run_harmonic(model, inp, head, banks, wheel, params, state, out):
       F, ``banks.amp[1]``: blend F, ``banks.theta``: the phase 2 pi x_ref / d).
     * Each pole carries its input phasor, advanced per sample and set exactly from the phase
       history every PSI_RESET samples of absolute index.
-    Wheels and contact as in :func:`run_table`. Returns the number of samples without
-    contact (over all wheels)."""
+    Wheels and contact as in :func:`run_table`, the start-up blend per wheel
+    (``inp.blend[a]``: a wheel switched on later ramps from its own start). Only the wheels
+    with ``inp.active[a]`` are stepped (with the groups into them and the heads between them:
+    a coupling never joins an active and an inactive wheel); an inactive wheel's state and
+    outputs are left as they are. Returns the number of samples without contact (over all
+    wheels)."""
     # arrays are taken out of the tuples once: each access in the loop would count a reference
     n_w = params.shape[0]
-    n = inp.blend.size
+    n = inp.blend.shape[1]
     ring, table, hbar = head.ring, head.table, head.hbar
     o_force, o_rail, o_wheel, o_delta = out.force, out.rail, out.wheel, out.delta
     start, rigid_scale = wheel.start, wheel.rigid_scale
-    pos_bin, rough, blend, theta = inp.pos_bin, inp.rough, inp.blend, inp.theta
+    pos_bin, rough, blend, theta, active = inp.pos_bin, inp.rough, inp.blend, inp.theta, inp.active
     bk, qx, amp, theta_h = banks.poles, banks.index, banks.amp, banks.theta
     z = wheel.modes
     xtable, xindex = head.xtable, head.xindex
@@ -445,14 +449,15 @@ def run_harmonic(model, inp, head, banks, wheel, params, state, out):
     # samples they feed, in a loop of their own; the others sample by sample
     span = GROUP * (k_head // GROUP)
     late = np.zeros(n_groups, np.bool_)
+    run = np.zeros(n_groups, np.bool_)  # the groups of active receivers
     for q in range(n_groups):
-        late[q] = qx[Q_DELAY, q] >= span
+        run[q] = active[qx[Q_RECV, q]] != 0
+        late[q] = run[q] and qx[Q_DELAY, q] >= span
     tails = np.zeros((n_w, span))
     for i0 in range(0, n, GROUP):
         t0 = i0 % span
         if t0 == 0:
             _late_tails(bk, qx, late, amp, theta_h, slot, g0 + i0, min(span, n - i0), tails)
-        ramp = blend[i0] < 1.0
         for k in range(GROUP):
             i = i0 + k
             g = g0 + i
@@ -461,7 +466,7 @@ def run_harmonic(model, inp, head, banks, wheel, params, state, out):
             for a in range(n_w):
                 y_tail[a] = tails[a, t0 + k]
             for q in range(n_groups):
-                if late[q]:
+                if late[q] or not run[q]:
                     continue
                 d_slot = slot - qx[Q_DELAY, q]
                 if d_slot < 0:
@@ -472,8 +477,11 @@ def run_harmonic(model, inp, head, banks, wheel, params, state, out):
                 y_tail[qx[Q_RECV, q]] += _group(
                     bk, qx[Q_LO, q], qx[Q_HI, q], amp[0, src, d_slot], amp[1, src, d_slot]
                 )
-            s = blend[i]
             for a in range(n_w):
+                if not active[a]:
+                    continue
+                s = blend[a, i]
+                ramp = blend[a, i0] < 1.0
                 pos = pos_bin[a, i]
                 b = int(pos)
                 w = pos - b
@@ -535,9 +543,9 @@ def run_harmonic(model, inp, head, banks, wheel, params, state, out):
             slot += 1
             if slot == hist_n:
                 slot = 0
-        if not ramp:  # the group's remaining lags into the rings (run_table)
-            hh = h + GROUP
-            for a in range(n_w):
+        hh = h + GROUP
+        for a in range(n_w):  # the group's remaining lags into the rings (run_table)
+            if active[a] and not blend[a, i0] < 1.0:
                 for k in range(GROUP - 1):
                     lag = GROUP - k
                     ring[a, hh] += fs[a, k] * (
@@ -548,22 +556,23 @@ def run_harmonic(model, inp, head, banks, wheel, params, state, out):
                     cb[k] = fs[a, k] * wb[a, k]
                 _scatter(ring[a], hh, table, rows[a], ca, cb, 1, k_head - 1)
         # the other wheels' heads, ramp or not (lags >= GROUP: no terms inside the group); during
-        # the ramp the rows are blended with the bay average (the last row) as the own head's
-        hh = h + GROUP
+        # the source's ramp the rows are blended with the bay average (the last row) as the own head's
         for c in range(n_x):
             a, b_src = xindex[X_RECV, c], xindex[X_SRC, c]
+            if not active[a]:
+                continue
             lo, hi = xindex[X_ON, c] - GROUP, xindex[X_LEN, c] - 1
             for k in range(GROUP):
                 bx, w = _x_row(pos_bin[b_src, i0 + k], x_scale, x_rows)
                 xrows[k] = bx
-                s = blend[i0 + k]
+                s = blend[b_src, i0 + k]
                 ca[k] = fs[b_src, k] * s * (1.0 - w)
                 cb[k] = fs[b_src, k] * s * w
             _scatter(ring[a], hh, xtable[c], xrows, ca, cb, lo, hi)
-            if ramp:
+            if blend[b_src, i0] < 1.0:
                 for k in range(GROUP):
                     xrows[k] = x_rows + 1
-                    ca[k] = fs[b_src, k] * (1.0 - blend[i0 + k])
+                    ca[k] = fs[b_src, k] * (1.0 - blend[b_src, i0 + k])
                     cb[k] = 0.0
                 _scatter(ring[a], hh, xtable[c], xrows, ca, cb, lo, hi)
         h += GROUP

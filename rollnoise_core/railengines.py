@@ -32,7 +32,7 @@ RING_BLOCK = 8192
 # Arrays of the kernels, grouped (kernels.py)
 TableInputs = namedtuple("TableInputs", "phase_bin rough blend")
 TableArrays = namedtuple("TableArrays", "table hbar ring head")
-HarmonicInputs = namedtuple("HarmonicInputs", "pos_bin rough blend theta index0")
+HarmonicInputs = namedtuple("HarmonicInputs", "pos_bin rough blend theta index0 active")
 HarmonicHead = namedtuple("HarmonicHead", "table hbar ring index xtable xindex")
 Banks = namedtuple("Banks", "poles index amp theta")
 Outputs = namedtuple("Outputs", "force rail wheel delta")
@@ -83,7 +83,8 @@ class TableRail:
     def initial_state(self, state):
         state[0, kernels.S_CARRY] = self.carry0
 
-    def run(self, model, x, phase_rows, rough, blend, wheels, params, state, out) -> int:
+    def run(self, model, x, phase_rows, rough, blend, wheels, params, state, out, active=None) -> int:
+        blend = blend[0]
         phase = phase_rows[0] * self.rows if self.rows > 1 else np.zeros(x.shape[1])
         if self.rows > 1:
             np.minimum(phase, np.nextafter(self.rows, 0.0), out=phase)
@@ -119,20 +120,27 @@ class HarmonicRail:
         self.theta = np.zeros(self.hist)
         self.theta[back % self.hist] = 2.0 * np.pi * ((sim.x_start / s.track.spacing_m + back * step) % 1.0)
         self._load(s)
-        # static equilibrium on the bay-averaged heads, as TableRail: ring = contributions
-        # of an infinite past of constant forces P0 to the coming samples
+        self.p0 = np.array([ws.preload_n for ws in s.wheelsets])
         self.ring = np.zeros((self.n_w, RING_BLOCK + self._keep()))
+        self._static_ring()
+        self.ring[:, : self.ring0.shape[1]] = self.ring0
+        self.index = np.array([0, RING_BLOCK], np.int64)  # ring head, ring block
+        self.amp = np.zeros((2, self.n_w + 1, self.hist))  # row n_w: no input (decaying groups)
+
+    def _static_ring(self):
+        """The static equilibrium on the bay-averaged heads, as TableRail: ``ring0`` = the
+        contributions of an infinite past of constant forces P0 to the coming samples (from
+        the ring head on), ``carry0`` its lag 1."""
+        p0 = self.p0
+        self.ring0 = np.zeros((self.n_w, self._keep()))
         tail = np.cumsum(self.hbar[::-1])[::-1]
-        p0 = np.array([ws.preload_n for ws in s.wheelsets])
-        self.ring[:, : self.k - 1] = p0[:, None] * tail[None, 1:]
-        self.ring[:, 0] = p0 * tail[2]  # lag 1 of sample -1 is the carry
+        self.ring0[:, : self.k - 1] = p0[:, None] * tail[None, 1:]
+        self.ring0[:, 0] = p0 * tail[2]  # lag 1 of sample -1 is the carry
         self.carry0 = p0 * self.hbar[1]
         for c in range(self.xindex.shape[1]):
             a, b, hi = (self.xindex[r, c] for r in (kernels.X_RECV, kernels.X_SRC, kernels.X_LEN))
             x_tail = np.cumsum(self.xtable[c, -2, :hi].astype(float)[::-1])[::-1]  # the bay average row
-            self.ring[a, : hi - 1] += p0[b] * x_tail[1:]
-        self.index = np.array([0, RING_BLOCK], np.int64)  # ring head, ring block
-        self.amp = np.zeros((2, self.n_w + 1, self.hist))  # row n_w: no input (decaying groups)
+            self.ring0[a, : hi - 1] += p0[b] * x_tail[1:]
 
     # -- models and banks
     def _spec(self, s: Scenario, offset: float) -> railfit.RailModelSpec:
@@ -276,6 +284,7 @@ class HarmonicRail:
         life = kernels.GROUP * -(-life // kernels.GROUP)  # the kernel runs in whole groups
         self.old = (poles, groups, self.sim._eng_index + life)
         self._load(s)
+        self._static_ring()
 
     def _assemble(self):
         """The groups the kernel runs: the current ones, then those still decaying."""
@@ -309,15 +318,45 @@ class HarmonicRail:
     def initial_state(self, state):
         state[:, kernels.S_CARRY] = self.carry0
 
+    def restart(self, wheels, state):
+        """Put the rail of ``wheels`` (a whole coupling group, inactive so far) into the static
+        equilibrium, as at the start, for the next engine sample: the rings, the carries, the
+        input history (P0, blend 0), the poles into them (m = 0 at P0 / (1 - a), phasors from
+        the phase history; those of an earlier speed at rest)."""
+        k = kernels
+        h, i_next = self.index[0], self.sim._eng_index
+        n_cur = self.current[0].shape[1]
+        bk, qx = self.poles, self.groups
+        for a in wheels:
+            self.ring[a] = 0.0
+            self.ring[a, h : h + self.ring0.shape[1]] = self.ring0[a]
+            self.amp[0, a], self.amp[1, a] = self.p0[a], 0.0
+            state[a, k.S_CARRY] = self.carry0[a]
+        for q in range(qx.shape[1]):
+            if qx[k.Q_RECV, q] not in wheels:
+                continue
+            sl = slice(qx[k.Q_LO, q], qx[k.Q_HI, q])
+            lam = bk[k.B_L_RE, sl] + 1j * bk[k.B_L_IM, sl]
+            rest = np.where(bk[k.B_SEL, sl] == 0, self.p0[qx[k.Q_SRC, q]] / (1.0 - lam), 0.0)
+            if qx[k.Q_LO, q] >= n_cur:  # a group of an earlier speed: nothing to decay
+                rest[:] = 0.0
+            bk[k.B_S_RE, sl], bk[k.B_S_IM, sl] = rest.real, rest.imag
+            theta = self.theta[(i_next - qx[k.Q_DELAY, q]) % self.hist]
+            bk[k.B_PH_RE, sl] = np.cos(bk[k.B_HARM, sl] * theta)
+            bk[k.B_PH_IM, sl] = np.sin(bk[k.B_HARM, sl] * theta)
+
     def banks(self) -> Banks:
         return Banks(self.poles, self.groups, self.amp, self.theta)
 
-    def run(self, model, x, phase_rows, rough, blend, wheels, params, state, out) -> int:
+    def run(self, model, x, phase_rows, rough, blend, wheels, params, state, out, active) -> int:
+        """Step the ``active`` wheels (uint8 per wheel) over the samples of ``blend`` (the
+        start-up blend per wheel, (n_w, n)) into ``out`` (force, rail, wheel, delta rows; those
+        of inactive wheels are left as they are)."""
         sim = self.sim
         pos = phase_rows * self.rows
         np.minimum(pos, np.nextafter(self.rows, 0.0), out=pos)
         theta = 2.0 * np.pi * phase_rows[0]  # phase of the leading wheelset: the reference
-        n = blend.size
+        n = blend.shape[1]
         i0 = sim._eng_index
         lost, done = 0, 0
         while done < n:  # split at the index where decaying groups are dropped
@@ -335,9 +374,10 @@ class HarmonicRail:
                     HarmonicInputs(
                         np.ascontiguousarray(pos[:, sl]),
                         np.ascontiguousarray(rough[:, sl]),
-                        blend[sl],
+                        np.ascontiguousarray(blend[:, sl]),
                         theta[sl],
                         i0 + done,
+                        active,
                     ),
                     HarmonicHead(self.table, self.hbar, self.ring, self.index, self.xtable, self.xindex),
                     self.banks(),
@@ -346,8 +386,9 @@ class HarmonicRail:
                     state,
                     Outputs(*res),
                 )
+                rows = slice(None) if active.all() else active != 0
                 for o, r in zip(out, res, strict=True):
-                    o[:, sl] = r
+                    o[rows, sl] = r[rows]
             done = stop
             if self.old is not None and i0 + done >= self.old[2]:
                 self._drop_old()

@@ -68,7 +68,12 @@ class Scenario:
     train: the wheelsets on the rail (train.py); None = one wheelset carrying ``wheel`` at
     ``preload_n``. ``wheel`` and ``preload_n`` are the reference wheel of the frequency-domain
     model either way (:meth:`for_wheelset` gives the scenario of one wheelset of a train);
-    defects: wheel flats, rail joints, corrugation, out-of-round wheels (defects.py)."""
+    defects: wheel flats, rail joints, corrugation, out-of-round wheels (defects.py);
+    coupling_reach_m, wheels: how the time-domain engine steps the train, carried with the
+    scenario so that a file can name them (the Simulator's arguments of the same names,
+    when given, take precedence): the rail couples wheelsets at most ``coupling_reach_m``
+    apart [m] (None: every pair, the reference), ``wheels`` is ``all`` or ``seen`` (only
+    what the trackside sensors see, docs/engine.md §4.8)."""
 
     name: str = "custom"
     track: Track = field(default_factory=Track)
@@ -86,6 +91,8 @@ class Scenario:
     sensors: tuple[TracksideSensor, ...] = ()
     measurements: tuple[Measurement, ...] = ()
     defects: tuple = ()
+    coupling_reach_m: float | None = None
+    wheels: str = "all"
 
     def __post_init__(self):
         validate.positive("speed_mps", self.speed_mps, "m/s")
@@ -95,6 +102,9 @@ class Scenario:
         options.check("roughness_offset_db", self.roughness_offset_db)
         validate.choice("contact_filter", self.contact_filter, contact.FILTERS)
         validate.choice("kinematics", self.kinematics, KINEMATICS)
+        if self.coupling_reach_m is not None:
+            validate.in_range("coupling_reach_m", self.coupling_reach_m, 1.0, 5000.0, "m")
+        validate.choice("wheels", self.wheels, ("all", "seen"))
         if self.train is not None and not isinstance(self.train, Train):
             raise ValueError(f"train = {type(self.train).__name__}: must be a rollnoise_core Train or None")
         object.__setattr__(self, "sensors", tuple(self.sensors))

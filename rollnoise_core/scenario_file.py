@@ -42,7 +42,10 @@ from .scenario import Scenario, from_parameters
 from .sensors import Measurement, TracksideSensor
 
 #: the top-level keys: the options spec's scenario options (checked by it), and the file's own
-TOP_KEYS = (*options.SCENARIO_KEYS, "name", "train", "sensors", "measurements", "defects")
+TOP_KEYS = (
+    *options.SCENARIO_KEYS,
+    *("name", "train", "sensors", "measurements", "defects", "coupling_reach_m", "wheels"),
+)
 WHEELSET_KEYS = ("offset_m", "preload_n")
 SENSOR_KEYS = ("name", "x_m", "shear_gauges_m")
 MEASUREMENT_KEYS = ("name", "channel", "fs_hz", "noise_density", "full_scale", "bits", "seed")
@@ -95,6 +98,9 @@ def parse(data, source: str = "scenario", default_name: str = "custom") -> Scena
             raise ScenarioFileError(f"{source}: name = {changes['name']!r}: must be a string")
         if "preload_n" in top:
             changes["preload_n"] = top["preload_n"]
+        for key in ("coupling_reach_m", "wheels"):  # engine settings (Scenario docstring)
+            if key in top:
+                changes[key] = top[key]
         if "train" in top:
             changes["train"] = _train(f"{source}: train", top["train"], top.get("preload_n"), s)
             if isinstance(top["train"], str):  # a preset's own load (freight) is the reference's too

@@ -63,6 +63,7 @@ from .defects import DefectInput, GroundTruthEvent
 from .outputstages import OutputStages
 from .railengines import FIT_FACTOR, HarmonicRail, TableRail, ir_truncation_error
 from .scenario import Scenario
+from .seenwheels import SeenWheels
 from .sensors import WHEELSET_QUANTITIES
 from .span import Span
 from .train import MIN_SPACING_M
@@ -77,6 +78,7 @@ CROSSFADE_S = 0.02
 CONTACT_MODELS = ("hertz", "linear")
 ENGINES = ("harmonic", "table")
 SUPPORTS = ("discrete", "continuous")
+WHEELS = ("all", "seen")
 IR_MAX_ERROR_DB = 0.25
 RUNTIME_FIELDS = ("speed_mps", "roughness_offset_db", "track", "preload_n", "name")
 DEFAULT_RAMP_S = 0.5  # start-up ramp of the roughness and the preloads [s]
@@ -190,6 +192,90 @@ def _check_train(scenario: Scenario, engine: str) -> None:
         raise ValueError("kinematics = 'stationary': needs a single wheelset (train = None)")
 
 
+def check_change(old: Scenario, new: Scenario) -> list[str]:
+    """The fields in which ``new`` differs from the running ``old``; one-line ValueError if
+    :meth:`Simulator.set_scenario` cannot apply them."""
+    if not isinstance(new, Scenario):
+        raise ValueError(f"scenario = {type(new).__name__}: must be a rollnoise_core.Scenario")
+    changed = [f for f in old.__dataclass_fields__ if getattr(old, f) != getattr(new, f)]
+    bad = [f for f in changed if f not in RUNTIME_FIELDS]
+    if bad:
+        raise ValueError(
+            f"scenario {', '.join(bad)}: cannot change at run time "
+            f"(allowed: {', '.join(RUNTIME_FIELDS[:-1])}); start a new Simulator"
+        )
+    if "track" in changed and new.track.spacing_m != old.track.spacing_m:
+        raise ValueError("scenario track spacing_m: cannot change at run time; start a new Simulator")
+    if "track" in changed and old.sensors:
+        raise ValueError(
+            "scenario track: cannot change at run time with trackside sensors; start a new Simulator"
+        )
+    return changed
+
+
+def wheelset_rows(eng, n: int, fs: float, p0, masses, seen: SeenWheels | None, out_index: int) -> np.ndarray:
+    """The wheelset channels (:data:`QUANTITIES`, per wheelset) of ``n`` output samples from
+    the engine rows ``eng`` (:data:`_ROWS`, wheelset, LOOKAHEAD + n + LOOKAHEAD samples):
+    velocities and accelerations by the central differences D1, D2; the axle box's
+    ``(P0 - F) / M``; exactly zero motion where a wheelset rests (``seen``) over the stencil."""
+    k = LOOKAHEAD
+    n_w = eng.shape[1]
+    nq = len(QUANTITIES)
+    data = np.empty((nq * n_w, n))
+    for a in range(n_w):
+        base = a * nq
+        at_rest = seen is not None and not seen.stepped_in(a, out_index - k, out_index + n + k)
+        data[base + 0] = eng[0, a, k : k + n]
+        data[base + 1] = eng[1, a, k : k + n]
+        data[base + 4] = eng[2, a, k : k + n]
+        data[base + 8] = eng[3, a, k : k + n]
+        data[base + 9] = eng[4, a, k : k + n]
+        data[base + 10] = eng[5, a, k : k + n]
+        if at_rest:  # constant rows: no motion
+            data[[base + 2, base + 3, base + 5, base + 6]] = 0.0
+        else:
+            kernels.derivatives(eng[1, a, : n + 2 * k], D1, D2, fs, fs**2, data[base + 2], data[base + 3])
+            kernels.derivatives(eng[2, a, : n + 2 * k], D1, D2, fs, fs**2, data[base + 5], data[base + 6])
+            if seen is not None:  # exactly zero where the whole stencil is at rest
+                rest = seen.at_rest(a, out_index, n, k)
+                data[[base + 2, base + 3, base + 5, base + 6]] *= ~rest
+        data[base + 7] = (p0[a] - data[base + 0]) / masses[a]
+    return data
+
+
+def modes_prediction(z: np.ndarray, lo: int, hi: int) -> float:
+    """The part of the next sample's modal wheel displacement known before the current force,
+    of the wheel modes ``lo .. hi - 1`` of ``z`` (kernels.Z_* rows; kernel state S_A_MODES,
+    recomputed when the poles change) [m]."""
+    k = kernels
+    sl = slice(lo, hi)
+    return float(np.sum(z[k.Z_COEF, sl] * (z[k.M_RE, sl] * z[k.Z_IM, sl] + z[k.M_IM, sl] * z[k.Z_RE, sl])))
+
+
+def rest_wheel(z: np.ndarray, lo: int, hi: int, params: np.ndarray, state: np.ndarray) -> float:
+    """A wheel at rest under its preload: its modes ``lo .. hi - 1`` of ``z`` in their steady
+    state, its ``state`` row (kernels.S_*) at the Newton start and with the rigid body's sums
+    zero, from its ``params`` row (kernels.P_*); returns its modal displacement [m]."""
+    k = kernels
+    sl = slice(lo, hi)
+    mult = z[k.M_RE, sl] + 1j * z[k.M_IM, sl]
+    rest = params[k.P_PRELOAD] * mult / (1.0 - mult)
+    z[k.Z_RE, sl], z[k.Z_IM, sl] = rest.real, rest.imag
+    y_modes = np.sum(z[k.Z_COEF, sl] * z[k.Z_IM, sl])
+    state[[k.S_D, k.S_G, k.S_RIG_A, k.S_RIG_B]] = 0.0
+    state[k.S_Y_MODES] = y_modes
+    state[k.S_A_MODES] = modes_prediction(z, lo, hi)
+    state[k.S_U] = np.sqrt(params[k.P_DELTA0])  # Newton: with a zero slope it starts at sqrt(delta0)
+    return y_modes
+
+
+def start_blend(i0: int, n: int, started: np.ndarray, ramp_n: int) -> np.ndarray:
+    """The start-up blend of every wheelset at engine samples i0 .. i0 + n - 1, (n_w, n): a
+    raised cosine over ``ramp_n`` samples from the sample each ``started`` at."""
+    t = (np.arange(i0, i0 + n)[None, :] - started[:, None]) / ramp_n
+    return 0.5 - 0.5 * np.cos(np.pi * np.clip(t, 0.0, 1.0))
+
+
 class Simulator:
     """Streaming time-domain simulator: ``advance(n)`` returns the next n samples as a
     :class:`~rollnoise_core.span.Span`: a :class:`~rollnoise_core.chunk.Chunk` with the
@@ -205,9 +291,12 @@ class Simulator:
     of the leading wheelset at sample 0 [m]; engine: ``harmonic`` or ``table`` (one wheelset);
     progress: callable(fraction) shown while the rail is built; coupling: the rail coupling
     between wheelsets (docs/engine.md §4.6); coupling_reach_m: couple only wheelsets at most
-    this far apart [m], >= 1 (None: every pair, the reference; the largest coupling left out is
-    estimated in ``stats["rail"]["coupling_left_out"]``); sensor_reach_m: the trackside
-    sensors see wheels within this distance [m].
+    this far apart [m], >= 1 (None: the scenario's, whose None is every pair, the reference;
+    the largest coupling left out is estimated in ``stats["rail"]["coupling_left_out"]``);
+    sensor_reach_m: the trackside sensors see wheels within this distance [m]; wheels: ``all``
+    (every wheelset stepped at every sample) or ``seen`` (a coupling group only while the
+    trackside sensors see it, with a warm-up before; otherwise it holds its static
+    equilibrium: seenwheels.py); None: the scenario's.
     """
 
     def __init__(
@@ -229,6 +318,7 @@ class Simulator:
         coupling: bool = True,
         sensor_reach_m: float = SENSOR_REACH_M,
         coupling_reach_m: float | None = None,
+        wheels: str | None = None,
     ):
         if not isinstance(scenario, Scenario):
             raise ValueError(f"scenario = {type(scenario).__name__}: must be a rollnoise_core.Scenario")
@@ -253,8 +343,13 @@ class Simulator:
             if x_contact_m is None
             else validate.finite("x_contact_m", x_contact_m, "m")
         )
+        if coupling_reach_m is None:
+            coupling_reach_m = scenario.coupling_reach_m
         self.coupling, self.coupling_reach = _coupling_options(coupling, coupling_reach_m)
         self.sensor_reach = validate.in_range("sensor_reach_m", sensor_reach_m, 2.0, 200.0, "m")
+        self.wheels = validate.choice("wheels", scenario.wheels if wheels is None else wheels, WHEELS)
+        if self.wheels == "seen" and self.engine == "table":
+            raise ValueError("wheels = 'seen': needs engine = 'harmonic'")
         if x_start_m is None:
             x_start_m = self.default_x_start(scenario, ramp_s, self.sensor_reach)
         self.x_start = validate.in_range("x_start_m", x_start_m, -1e7, 1e7, "m")
@@ -300,22 +395,19 @@ class Simulator:
         contact_params(s, self._c_wheel, self._c_rigid, self._params)
         self._rail.initial_state(self._state)
         p0 = np.array([w.preload_n for w in s.wheelsets])
-        for a in range(n_w):  # the modes' steady state under the preload
-            sl = slice(start[a], start[a + 1])
-            z = p0[a] * mult[sl] / (1.0 - mult[sl])
-            self._z[kernels.Z_RE, sl], self._z[kernels.Z_IM, sl] = z.real, z.imag
         y_r0 = self._rail.static_rail(p0)
         y_w0 = np.empty(n_w)
         for a in range(n_w):
-            sl = slice(start[a], start[a + 1])
-            y_modes = np.sum(coefs[sl] * self._z[kernels.Z_IM, sl])
-            self._state[a, kernels.S_Y_MODES] = y_modes
-            self._modes_prediction(a)
+            lo, hi = self._mode_start[a], self._mode_start[a + 1]
+            y_modes = rest_wheel(self._z, lo, hi, self._params[a], self._state[a])
             y_w0[a] = -y_modes + self._c_rigid[a] * p0[a] - self._c_wheel[a] * p0[a]
             sa = s.for_wheelset(a)
             self._params[a, kernels.P_DELTA_REF] = sa.static_compression - (y_w0[a] - y_r0[a])
-            # Newton state: with a zero slope the first start value is sqrt(delta0) itself
-            self._state[a, kernels.S_U] = np.sqrt(sa.static_compression)
+        self._seen = None
+        if self.wheels == "seen":
+            self._seen = SeenWheels(
+                s, self._rail._pairs(s), self.sensor_reach, self.ramp_n / self.fs, self.x_start
+            )
         self._input = RoughnessInput(self.seed, self.fs, s)
         self._seg_index, self._seg_x = 0, self.x_start
         self._seg_rolled = self.x_start  # where the roughness and the defects are read (_rolled)
@@ -328,6 +420,7 @@ class Simulator:
         init = np.zeros((len(_ROWS), n_w))
         init[0], init[1], init[2] = p0, y_r0, y_w0
         init[3] = [s.for_wheelset(a).static_compression for a in range(n_w)]
+        self._static = init[:4].copy()  # force, rail, wheel, compression at rest
         init[4] = self.x_start - self.offsets
         self._eng[:, :LOOKAHEAD] = init.reshape(-1, 1)
         self._eng_len = LOOKAHEAD  # columns of _eng in use; column 0 = sample out - LOOKAHEAD
@@ -350,15 +443,6 @@ class Simulator:
     def _take_streams(self) -> dict[str, Chunk]:
         return self._stages.take()
 
-    def _modes_prediction(self, a: int):
-        """The part of the next sample's modal wheel displacement known before the current
-        force (kernel state; recomputed when the poles change)."""
-        z, k = self._z, kernels
-        sl = slice(self._mode_start[a], self._mode_start[a + 1])
-        self._state[a, k.S_A_MODES] = np.sum(
-            z[k.Z_COEF, sl] * (z[k.M_RE, sl] * z[k.Z_IM, sl] + z[k.M_IM, sl] * z[k.Z_RE, sl])
-        )
-
     @property
     def table_builds(self) -> list[cache.CacheInfo]:
         """How each rail table or model was obtained (built or from the cache)."""
@@ -368,7 +452,7 @@ class Simulator:
     def check(self, new: Scenario) -> None:
         """Raise ValueError (one line) if :meth:`set_scenario` would refuse ``new``; fast
         (no rail build), so a caller can accept or reject a change before :meth:`prepare`."""
-        self._check_change(new)
+        check_change(self.scenario, new)
         check_runnable(new, self.fs, self.n_lags, self.f_max)
 
     def prepare(self, new: Scenario) -> None:
@@ -378,33 +462,16 @@ class Simulator:
         self.check(new)
         self._rail.prepare(new)
 
-    def _check_change(self, new: Scenario) -> list[str]:
-        if not isinstance(new, Scenario):
-            raise ValueError(f"scenario = {type(new).__name__}: must be a rollnoise_core.Scenario")
-        old = self.scenario
-        changed = [f for f in old.__dataclass_fields__ if getattr(old, f) != getattr(new, f)]
-        bad = [f for f in changed if f not in RUNTIME_FIELDS]
-        if bad:
-            raise ValueError(
-                f"scenario {', '.join(bad)}: cannot change at run time "
-                f"(allowed: {', '.join(RUNTIME_FIELDS[:-1])}); start a new Simulator"
-            )
-        if "track" in changed and new.track.spacing_m != old.track.spacing_m:
-            raise ValueError("scenario track spacing_m: cannot change at run time; start a new Simulator")
-        if "track" in changed and old.sensors:
-            raise ValueError(
-                "scenario track: cannot change at run time with trackside sensors; start a new Simulator"
-            )
-        return changed
-
     def set_scenario(self, new: Scenario) -> int:
         """Apply a changed scenario between chunks. Returns the first sample index computed
         with it. Only the fields in :data:`RUNTIME_FIELDS` may change."""
         old = self.scenario
-        changed = self._check_change(new)
+        changed = check_change(self.scenario, new)
         if not changed:
             return self._eng_index
         check_runnable(new, self.fs, self.n_lags, self.f_max)
+        if "speed_mps" in changed and self._seen is not None:
+            self._seen.set_speed(new.speed_mps)
         if "speed_mps" in changed:
             self._seg_x = self._position(np.array([self._eng_index]))[0]
             self._seg_rolled = self._rolled(np.array([self._eng_index]))[0]
@@ -416,7 +483,8 @@ class Simulator:
             (mult, _, _, _), self._c_wheel, self._c_rigid = wheel_poles(new, self.fs)
             self._z[kernels.M_RE], self._z[kernels.M_IM] = mult.real, mult.imag
             for a in range(len(new.wheelsets)):
-                self._modes_prediction(a)
+                lo, hi = self._mode_start[a], self._mode_start[a + 1]
+                self._state[a, kernels.S_A_MODES] = modes_prediction(self._z, lo, hi)
         contact_params(new, self._c_wheel, self._c_rigid, self._params)
         crossfade = int(round(CROSSFADE_S * self.fs))
         if {"speed_mps", "preload_n"} & set(changed):  # new sampling grid or contact patch
@@ -446,7 +514,24 @@ class Simulator:
         return out
 
     def _advance(self, n: int):
-        """Run the engine for n more samples into the engine buffer."""
+        """Run the engine for n more samples into the engine buffer, split where a coupling
+        group is switched on (from rest) or off (wheels = 'seen')."""
+        if self._seen is None:
+            return self._advance_piece(n)
+        i0, end = self._eng_index, self._eng_index + n
+        for index, g, on in self._seen.switches(i0, n, self._position) + [(end, -1, False)]:
+            if index > self._eng_index:
+                self._advance_piece(index - self._eng_index)
+            if g >= 0:
+                wheels = self._seen.switch(g, on, index)
+                if on:
+                    for a in wheels:
+                        lo, hi = self._mode_start[a], self._mode_start[a + 1]
+                        rest_wheel(self._z, lo, hi, self._params[a], self._state[a])
+                    self._rail.restart(wheels, self._state)
+
+    def _advance_piece(self, n: int):
+        """Run the engine for n more samples into the engine buffer (no switch inside)."""
         i0 = self._eng_index
         n_w = len(self.scenario.wheelsets)
         rows = len(_ROWS)
@@ -460,20 +545,25 @@ class Simulator:
         x[:] = lead[None, :] - self.offsets[:, None]
         bays = x / self.scenario.track.spacing_m
         phase = bays - np.floor(bays)  # bay phase of every wheelset, [0, 1)
+        active = np.ones(n_w, np.uint8) if self._seen is None else self._seen.active.copy()
         lead_rough = self._input.lead(n)
         rough[0] = lead_rough
         if n_w > 1:
-            self._input.trailing(lead_rough, i0, self._speed(self.scenario) / self.fs, self.offsets, rough)
-        if i0 < self.ramp_n:
-            blend = 0.5 - 0.5 * np.cos(np.pi * np.minimum(np.arange(i0, i0 + n) / self.ramp_n, 1.0))
-            rough *= blend
+            step = self._speed(self.scenario) / self.fs
+            self._input.trailing(lead_rough, i0, step, self.offsets, rough, active)
+        started = np.zeros(n_w) if self._seen is None else self._seen.started
+        live = started if self._seen is None else started[self._seen.active != 0]
+        if live.size and i0 < live.max() + self.ramp_n:
+            blend = start_blend(i0, n, started, self.ramp_n)
         else:
-            if self._ones.size != n:
-                self._ones = np.ones(n)
+            if self._ones.shape != (n_w, n):
+                self._ones = np.ones((n_w, n))
             blend = self._ones
+        if blend is not self._ones:
+            rough *= blend
         if self._defects is not None:  # deterministic defect input, at full size from sample 0
             rolled = self._rolled(np.arange(i0, i0 + n))
-            for a in range(n_w):
+            for a in np.flatnonzero(active):
                 rough[a] += self._defects.input(a, rolled - self.offsets[a])
             step = self.scenario.speed_mps / self.fs
             self._events.extend(
@@ -481,9 +571,13 @@ class Simulator:
             )
         wheels = WheelArrays(self._z, self._mode_start, self._rigid_scale)
         model = kernels.HERTZ if self.contact_model == "hertz" else kernels.LINEAR
+        outs = (force, rail, wheel, delta)
         self.lost_contact_samples += self._rail.run(
-            model, x, phase, rough, blend, wheels, self._params, self._state, (force, rail, wheel, delta)
+            model, x, phase, rough, blend, wheels, self._params, self._state, outs, active
         )
+        for a in np.flatnonzero(active == 0):  # at rest
+            for row, value in zip(outs, self._static[:, a], strict=True):
+                row[a] = value
         self._stages.push_engine(i0, force, x)
         self._eng_len += n
         self._eng_index += n
@@ -540,28 +634,13 @@ class Simulator:
         need = self._out_index + n + LOOKAHEAD - self._eng_index
         if need > 0:  # the engine runs in whole blocks, whatever n is
             self._advance(ENGINE_BLOCK * -(-need // ENGINE_BLOCK))
-        k = LOOKAHEAD
         n_w = len(self.scenario.wheelsets)
-        eng = self._eng.reshape(len(_ROWS), n_w, -1)
         nq = len(QUANTITIES)
-        data = np.empty((nq * n_w, n))
-        for a in range(n_w):
-            base = a * nq
-            data[base + 0] = eng[0, a, k : k + n]
-            data[base + 1] = eng[1, a, k : k + n]
-            data[base + 4] = eng[2, a, k : k + n]
-            data[base + 8] = eng[3, a, k : k + n]
-            data[base + 9] = eng[4, a, k : k + n]
-            data[base + 10] = eng[5, a, k : k + n]
-            kernels.derivatives(
-                eng[1, a, : n + 2 * k], D1, D2, self.fs, self.fs**2, data[base + 2], data[base + 3]
-            )
-            kernels.derivatives(
-                eng[2, a, : n + 2 * k], D1, D2, self.fs, self.fs**2, data[base + 5], data[base + 6]
-            )
-            p0 = self._params[a, kernels.P_PRELOAD]
-            mass = self.scenario.wheelsets[a].wheel.mass_kg
-            data[base + 7] = (p0 - data[base + 0]) / mass
+        eng = self._eng.reshape(len(_ROWS), n_w, -1)
+        masses = [w.wheel.mass_kg for w in self.scenario.wheelsets]
+        data = wheelset_rows(
+            eng, n, self.fs, self._params[:, kernels.P_PRELOAD], masses, self._seen, self._out_index
+        )
         chunk = Chunk(self._out_index, self.fs, self.names, self.units, data)
         if self._stages.chains:
             for a in range(n_w):
@@ -584,4 +663,9 @@ class Simulator:
             "table_from_cache": all(b.from_cache for b in current),
             "table_builds": len(self.builds),
             "rail": self._rail.describe(),
+            "wheels": (
+                {"mode": "all", "stepped_share": 1.0}
+                if self._seen is None
+                else self._seen.describe(self._eng_index)
+            ),
         }

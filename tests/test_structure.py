@@ -20,7 +20,8 @@ LAYERS = {
     "base": "_moved validate fileio yamlio cache chunk stages spectra vectfit kernels tablekernels",
     "model": "options damping wheel contact track train roughness defects sensors scenario freqdomain decay "
     "radiation section2d",
-    "engine": "greens railfit railengines contactinput trackside outputstages span timedomain warmup",
+    "engine": "greens railfit railengines contactinput seenwheels trackside outputstages span timedomain "
+    "warmup",
     "fed by chunks": "soundpower passby mictable microphone cnossos monitoring",
     "runs and tools": "runs paper sweep sweeprun runwriter manifest scenario_file plots cli cli_acoustics",
 }
