@@ -15,6 +15,11 @@ per band, and a long coupled run.
   error and the cost, stiff and soft pads;
 * an 8-car train (32 wheelsets) with the coupling off, limited to 3 m and to 10 m, and the
   number of couplings the full computation would carry;
+* whole passages past a monitoring site (examples/eight-car-wild.yaml: an 11-crib WILD site and
+  4 rail accelerometers): the 8-car train at 160 km/h stepping only the bogies the sensors see,
+  the same with every wheelset stepped, and ``freight-20`` at 100 km/h; timed from sample 0
+  (the leading bogie's warm-up) until the last wheelset has left the sensors' reach, with the
+  share of the time in the trackside sensors;
 * a coupled bogie over 1 h simulated (``--quick``: 2 min): peak force, rms per segment.
 
 Run: python benchmarks/bench_train.py [--quick]
@@ -24,11 +29,12 @@ from __future__ import annotations
 
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
 import rollnoise_core as rc
-from rollnoise_core import spectra, train
+from rollnoise_core import scenario_file, spectra, train
 from rollnoise_core.scenario import from_parameters
 from rollnoise_core.sensors import Measurement, TracksideSensor
 from rollnoise_core.timedomain import Simulator
@@ -183,6 +189,51 @@ def whole_train(single_ns: float, seconds: float):
     print(f"  the full coupling: {pairs} ordered pairs, {len(seps)} distinct separations (not run)")
 
 
+def passage_cost(s, **kw) -> tuple[float, float, float, dict]:
+    """One whole passage of ``s`` past its sensors: ns per sample, simulated seconds, the share
+    of the time in the trackside stage, the wheel stats."""
+    sim = Simulator(s, fs_hz=FS, seed=0, **kw)
+    pts = [x for sn in s.sensors for x in (sn.x_m, *(sn.shear_gauges_m or ()))]
+    end = max(pts) + sim.sensor_reach + s.wheelsets[-1].offset_m  # the lead when the last has left
+    n = int(np.ceil((end - sim.x_start) / s.speed_mps * FS))
+    stage = sim.trackside
+    push, spent = stage.push, [0.0]
+
+    def timed(*a):
+        t = time.perf_counter()
+        out = push(*a)
+        spent[0] += time.perf_counter() - t
+        return out
+
+    stage.push = timed
+    t0 = time.perf_counter()
+    for _ in sim.spans(n, CHUNK):
+        pass
+    wall = time.perf_counter() - t0
+    return wall / n * 1e9, n / FS, spent[0] / wall, sim.stats["wheels"]
+
+
+def whole_passages(single_ns: float):
+    base = scenario_file.load(Path(__file__).parents[1] / "examples" / "eight-car-wild.yaml")
+    n_pts = sum(1 + len(sn.shear_gauges_m or ()) for sn in base.sensors)
+    print(
+        f"\nWhole passages past examples/eight-car-wild.yaml ({len(base.sensors)} sensors, {n_pts} "
+        f"sensor points), coupling within the bogies (3 m), from sample 0 to the last wheel out of reach:"
+    )
+    runs = (
+        ("eight-car 160 km/h, wheels seen", base, {}),
+        ("eight-car 160 km/h, wheels all", base, {"wheels": "all"}),
+        ("freight-20 100 km/h, wheels seen", base.with_train("freight-20").replace(speed_mps=100 / 3.6), {}),
+    )
+    for label, s, kw in runs:
+        ns, seconds, share, wheels = passage_cost(s, **kw)
+        print(
+            f"  {label:34s} {ns:7.0f} ns per sample ({1e9 / (ns * FS):4.2f}x real time, "
+            f"{ns / single_ns:5.1f}x one wheel alone) over {seconds:.1f} s; sensors {share:.0%} of it; "
+            f"wheel-samples stepped {wheels['stepped_share']:.0%}"
+        )
+
+
 def reach_errors(seconds: float):
     """A coach at 200 km/h with the coupling within 10 m (its bogies) against every coupling,
     same roughness: the largest 1/3-octave band difference, 100 Hz - 5 kHz, of the contact
@@ -240,6 +291,7 @@ def main(quick: bool):
     print(f"  per trackside sensor: {per_sensor:.0f} ns = {per_sensor / wheel:.1%} of one wheel", end="")
     print(f" (the first: {first:.0f} ns, incl. the shared force decimation)")
     print(f"  4 axle-box chains at 12.8 kHz: {chains:.0f} ns ({chains / 4:.0f} ns each)")
+    whole_passages(single)
     reach_errors(6.0 if quick else 24.0)
     whole_train(single, 1.0 if quick else 4.0)
     coupling_table(8.0 if quick else 32.0)
