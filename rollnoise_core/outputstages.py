@@ -23,10 +23,13 @@ PENDING_MAX = 1 << 24  # samples a stream may hold between two advance() calls
 class OutputStages:
     """The stages of scenario ``s`` at the engine rate ``fs_hz``: trackside sensors at half the
     rate when ``f_max_hz <= 0.2 fs_hz`` (their tables ``ir_s`` long, wheels within ``reach_m``,
-    preloads ``p0`` [N]), and one chain per measurement. ``builds``: how each table was
+    preloads ``p0`` [N]; ``form`` of their transfer, trackside.FORMS, None for
+    trackside.DEFAULT_FORM), and one chain per measurement. ``builds``: how each table was
     obtained (cache.CacheInfo)."""
 
-    def __init__(self, s: Scenario, fs_hz, f_max_hz, ir_s, reach_m, p0: np.ndarray, progress, use_cache):
+    def __init__(
+        self, s: Scenario, fs_hz, f_max_hz, ir_s, reach_m, p0: np.ndarray, progress, use_cache, form=None
+    ):
         self._pending: dict[str, list[Chunk]] = {}
         self.measurements = s.measurements
         self.trackside = None
@@ -34,7 +37,7 @@ class OutputStages:
         if s.sensors:
             decimation = 2 if f_max_hz <= 0.2 * fs_hz else 1  # half the rate when the band allows
             self.trackside = TracksideStage(
-                s.track, s.sensors, fs_hz, decimation, ir_s, reach_m, p0, progress, use_cache
+                s.track, s.sensors, fs_hz, decimation, ir_s, reach_m, p0, progress, use_cache, form
             )
             self.builds.extend(self.trackside.builds)
         self.chains = {}

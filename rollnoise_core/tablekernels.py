@@ -5,13 +5,15 @@ Tables (greens.py): :func:`green_row` -- one row of a moving-point Green's funct
 the periodic track; :func:`moving_free_table` -- the same for the continuously supported rail.
 
 Sensors (trackside.py): :func:`scatter_sensor` -- a fixed point's response to the moving
-wheel forces, scattered from its table into a ring, as the table engine scatters.
+wheel forces, scattered from its table into a ring, as the table engine scatters;
+:func:`scatter_poles` -- the same in the pole form (exact heads, a pole tail);
+:func:`fir_valid` -- the stage's direct-form filters.
 """
 
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from numba import float64, njit, uint64
 
 from .kernels import GROUP, _scatter
 
@@ -171,6 +173,22 @@ SENSOR_BLOCK = 8192  # a sensor ring is shifted back every this many samples
 
 
 @njit(cache=True)
+def fir_valid(buf, taps_reversed, out):
+    """``out[c, i] = sum_k taps_reversed[k] buf[c, i + k]``, k ascending (the valid part of the
+    convolution of each row of ``buf`` with the taps): every output is the same sum of its own
+    window in the same order, so a stream filtered in chunks of any size gives the same bits.
+    Shapes: buf (n_c, n + taps - 1), out (n_c, n)."""
+    n_c, n_out = out.shape
+    for c in range(n_c):
+        for i in range(n_out):
+            out[c, i] = 0.0
+        for k in range(taps_reversed.size):
+            hk = taps_reversed[k]
+            for i in range(n_out):
+                out[c, i] += hk * buf[c, i + k]
+
+
+@njit(cache=True)
 def scatter_sensor(table, x0, step, onset, ring, head, force, pos, out):
     """Advance a fixed sensor (trackside.py) by ``force.shape[1]`` samples, a multiple of
     GROUP: for every wheel and group of GROUP samples whose positions ``pos`` [m] lie on the
@@ -212,3 +230,140 @@ def scatter_sensor(table, x0, step, onset, ring, head, force, pos, out):
             ring[keep:] = 0.0
             h = 0
     head[0] = h
+
+
+@njit(cache=True)
+def scatter_poles(head, base, res, lam, x0, step, ring, pring, state, where, force, pos, out):
+    """Advance a fixed sensor in the pole form (trackside.py, ``form="poles"``) by
+    ``force.shape[1]`` samples, a multiple of GROUP (= 4):
+
+        y[n] = sum_k sum_{j < H} F_k[n - base[r] - j] head[r, 3 + j]  +  sum_p Re s_p[n],
+        s_p[n] = lam_p s_p[n - 1] + sum_k R_p(r) F_k[n - base[r] - H],
+
+    row r's exact head covering lags ``base[r] .. base[r] + H - 1`` and its tail from lag
+    ``D_r = base[r] + H`` on being ``Re sum_p R_p(r) lam_p^(lag - D_r)``, r the row of wheel k at
+    the force's sample: ``(pos - x0) / step``, rows r, r + 1 weighted ``1 - w``, ``w``, each with
+    its own lags. A wheel's group of GROUP samples counts only when all its positions lie on
+    the rows (``0 <= r < n_rows - 1``). When the group's rows share one base (the rule: rows
+    are 1.7 cm apart and bases change every few rows), its heads are added in one pass and its
+    pole inputs in another; otherwise per sample and row.
+
+    Shapes and constraints: head (n_rows, H + 6) float32: three zero columns, the H lags,
+    three zero columns; base (n_rows,) int64, ``0 <= base[r] <= n_lags - H``, H >= GROUP; res
+    (n_rows, 2 S) float32, the real parts of the S residues then the imaginary parts; lam
+    (2 S,) float64 likewise; ring (SENSOR_BLOCK + n_lags + 2 GROUP,) the heads' future values,
+    shifted back every SENSOR_BLOCK samples; pring (M * 2 S,) the poles' future inputs, M a
+    power of two >= n_lags + 2 GROUP, circular; state (2 S,) the pole states; where [ring
+    head, sample count mod M]. ``out`` gets the completed values. Every sum runs in a fixed
+    order, so the result does not depend on the chunking."""
+    n_w, n = force.shape
+    n_rows = head.shape[0]
+    hl = head.shape[1] - 6
+    s2 = lam.size
+    ns = s2 // 2
+    mask = pring.size // s2 - 1
+    keep = ring.size - SENSOR_BLOCK
+    h = where[0]
+    t = where[1]
+    rows = np.empty(GROUP, np.int64)
+    ca = np.empty(GROUP, np.float32)
+    cb = np.empty(GROUP, np.float32)
+    for g0 in range(0, n, GROUP):
+        for a in range(n_w):
+            inside = True
+            for i in range(GROUP):
+                r = (pos[a, g0 + i] - x0) / step
+                if not (0.0 <= r < n_rows - 1):
+                    inside = False
+                    break
+                b = int(r)
+                w = r - b
+                rows[i] = b
+                ca[i] = force[a, g0 + i] * (1.0 - w)
+                cb[i] = force[a, g0 + i] * w
+            if not inside:
+                continue
+            bs = base[rows[0]]
+            common = True
+            for i in range(GROUP):
+                common = common and base[rows[i]] == bs and base[rows[i] + 1] == bs
+            if common:
+                _group_head(ring, uint64(h + bs), head, rows, ca, cb, uint64(hl + 3))
+                _group_tail(pring, uint64(t + bs + hl), uint64(mask), res, rows, ca, cb)
+                continue
+            for i in range(GROUP):
+                for side in range(2):
+                    rr = rows[i] + side
+                    c = cb[i] if side else ca[i]
+                    at = uint64(h + i + base[rr])
+                    for j in range(uint64(hl)):
+                        ring[at + j] += c * head[rr, j + uint64(3)]
+                    q = uint64(((t + i + base[rr] + hl) & mask) * s2)
+                    for p in range(uint64(s2)):
+                        pring[q + p] += c * res[rr, p]
+        nsu = uint64(ns)
+        for i in range(GROUP):  # the pole states, vectorised over the poles (unsigned indices)
+            q = uint64(((t + i) & mask) * s2)
+            for p in range(nsu):
+                sr, si = state[p], state[nsu + p]
+                lr, li = lam[p], lam[nsu + p]
+                state[p] = lr * sr - li * si + pring[q + p]
+                state[nsu + p] = lr * si + li * sr + pring[q + nsu + p]
+            for p in range(uint64(s2)):
+                pring[q + p] = 0.0
+            y0, y1, y2, y3 = 0.0, 0.0, 0.0, 0.0  # sum_p Re s_p in four lanes, in a fixed order
+            for p in range(0, ns, 4):
+                y0 += state[p]
+                y1 += state[p + 1]
+                y2 += state[p + 2]
+                y3 += state[p + 3]
+            out[g0 + i] = ring[h + i] + ((y0 + y1) + (y2 + y3))
+        h += GROUP
+        t = (t + GROUP) & mask
+        if h >= SENSOR_BLOCK:
+            ring[:keep] = ring[h : h + keep]
+            ring[keep:] = 0.0
+            h = 0
+    where[0] = h
+    where[1] = t
+
+
+@njit(cache=True, inline="always")
+def _group_head(ring, at, head, rows, ca, cb, n):
+    """ring[at + p] += sum_i ca_i head[r_i, 3 + p - i] + cb_i head[r_i + 1, 3 + p - i],
+    0 <= p < n (sample i of the group at lag p - i; zero columns around the lags)."""
+    r0, r1, r2, r3 = uint64(rows[0]), uint64(rows[1]), uint64(rows[2]), uint64(rows[3])
+    o = uint64(1)
+    a0, a1, a2, a3 = ca[0], ca[1], ca[2], ca[3]
+    b0, b1, b2, b3 = cb[0], cb[1], cb[2], cb[3]
+    for p in range(n):
+        ring[at + p] += float64(
+            a0 * head[r0, p + uint64(3)]
+            + b0 * head[r0 + o, p + uint64(3)]
+            + a1 * head[r1, p + uint64(2)]
+            + b1 * head[r1 + o, p + uint64(2)]
+            + a2 * head[r2, p + uint64(1)]
+            + b2 * head[r2 + o, p + uint64(1)]
+            + a3 * head[r3, p]
+            + b3 * head[r3 + o, p]
+        )
+
+
+@njit(cache=True, inline="always")
+def _group_tail(pring, t, mask, res, rows, ca, cb):
+    """The pole inputs of a group with one delay: slot ``t + i`` (mod M) gets
+    ``ca_i res[r_i] + cb_i res[r_i + 1]``."""
+    s2 = uint64(res.shape[1])
+    r0, r1, r2, r3 = uint64(rows[0]), uint64(rows[1]), uint64(rows[2]), uint64(rows[3])
+    o = uint64(1)
+    a0, a1, a2, a3 = ca[0], ca[1], ca[2], ca[3]
+    b0, b1, b2, b3 = cb[0], cb[1], cb[2], cb[3]
+    q0 = (t & mask) * s2
+    q1 = ((t + uint64(1)) & mask) * s2
+    q2 = ((t + uint64(2)) & mask) * s2
+    q3 = ((t + uint64(3)) & mask) * s2
+    for p in range(s2):
+        pring[q0 + p] += a0 * res[r0, p] + b0 * res[r0 + o, p]
+        pring[q1 + p] += a1 * res[r1, p] + b1 * res[r1 + o, p]
+        pring[q2 + p] += a2 * res[r2, p] + b2 * res[r2 + o, p]
+        pring[q3 + p] += a3 * res[r3, p] + b3 * res[r3 + o, p]

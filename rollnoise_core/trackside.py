@@ -18,6 +18,13 @@ and never delays it.
   reciprocity (``G(x_s, x) = G(x, x_s)``); the shear rows, which are not reciprocal, from one
   evaluation per source phase. A wheel beyond the reach contributes nothing (the truncation is
   reported: the largest row at the reach relative to the largest row).
+* **Forms** (``TracksideStage(form=...)``): ``"table"`` scatters each wheel's forces times
+  the whole rows (about 2 n_lags multiply-adds per wheel and sample); ``"poles"``
+  (:func:`fit_poles`, the default) keeps POLE_HEAD exact lags from each row's onset and
+  represents the rest by shared complex poles whose states all wheels feed
+  (tablekernels.scatter_poles): ``y_tail[n] = sum_p Re s_p[n]``,
+  ``s_p[n] = lam_p s_p[n-1] + sum_k R_p(x_k) F_k[n - D]``, D the row's onset + POLE_HEAD. Its
+  fit error per point is in ``TracksideStage.fit_error``.
 * **Rate**: the forces are low-passed and decimated by ``decimation`` (2 when the band allows
   it: the table then has half the lags at half the rate, a quarter of the work) before they
   are scattered into the sensor's ring, as the table engine scatters (tablekernels.scatter_sensor).
@@ -41,6 +48,12 @@ from .chunk import Chunk
 from .sensors import TracksideSensor
 
 VERSION = 1
+FORMS = ("poles", "table")  # the forms of the moving-to-fixed transfer (TracksideStage)
+DEFAULT_FORM = "poles"
+POLE_VERSION = 1  # of the fitted pole form (sensor_poles)
+POLE_HEAD = 48  # exact lags from each row's onset in the pole form
+POLE_RANK = 64  # rank of the pole fit (conjugate pairs count twice: about 33 complex poles)
+POLE_ONSET = 1e-4  # a row's head starts where it first exceeds this share of the table's largest value
 PHASES = 32  # source positions per bay of a sensor table
 ONSET_SHARE = 1e-5  # a row's scatter starts where it first exceeds this share of the table's largest value
 DERIV_TAPS = 31  # length of the differentiators
@@ -122,6 +135,156 @@ def sensor_table(tr: track.Track, spec: SensorTableSpec, progress=None, use_cach
     )
 
 
+def truncation(rows: np.ndarray) -> float:
+    """The largest |value| of the first and last rows (at the reach) relative to the table's."""
+    return float(np.abs(rows[[0, -1]]).max() / np.abs(rows).max())
+
+
+def fit_poles(rows: np.ndarray, head_lags: int, rank: int, onset_share: float) -> dict:
+    """The pole form of a sensor table (module docstring): per row r an exact head of
+    ``head_lags`` = H lags from its onset ``base[r]`` (the first lag whose value exceeds
+    ``onset_share`` of the table's largest |value|; at most ``n_lags - H``), and from lag
+    ``D_r = base[r] + H`` on shared poles,
+
+        rows[r, j] ~ Re sum_p R_p(r) lam_p^(j - D_r),   D_r <= j < n_lags,
+
+    the values before the onset dropped. The poles: a multi-row matrix pencil (Hua & Sarkar,
+    IEEE Trans. ASSP 38(5), 1990) of ``rank`` on the row tails aligned at their D_r (every
+    4th row; the leading 40 singular vectors of the tail matrix stand for the rows), one
+    member of each conjugate pair kept (``Im lam > 0``) and the real poles, moduli at most
+    ``1 - 5e-4``; the residues per row by linear least squares over its whole tail, on its
+    spectrum weighted by :func:`_weights` (unweighted, the error filled the stop bands of
+    stiff pads, 400-630 Hz, where the passing wheels' rows are 40-80 dB down).
+
+    Returns ``head`` (n_rows, H) float32, ``base`` (n_rows,) int64, ``res`` (n_rows, 2 S)
+    float32 (real parts, then imaginary parts), ``lam`` (2 S,) likewise (float64), and
+    ``error``: the largest |model - rows| over the table's n_lags relative to the largest |rows|
+    (dropped values included). The poles depend on the last bits of LAPACK's results, which
+    may depend on the BLAS thread count: the fits are cached, so that runs repeat."""
+    rows = np.asarray(rows, float)
+    n_rows, n_lags = rows.shape
+    hl = int(head_lags)
+    if not kernels.GROUP <= hl <= n_lags // 4:
+        raise ValueError(f"head_lags = {hl}: must be in [{kernels.GROUP}, n_lags / 4 = {n_lags // 4}]")
+    big = np.abs(rows).max()
+    above = np.abs(rows) > onset_share * big
+    base = np.minimum(np.where(above.any(axis=1), above.argmax(axis=1), n_lags), n_lags - hl)
+    delay = base + hl
+    n_fft = 1 << int(np.ceil(np.log2(2 * n_lags)))
+    weight = _weights(rows, n_fft)
+    lam = _pencil(rows, delay, rank)
+    n_s = lam.size
+    powers = lam[None, :] ** np.arange(n_lags - hl)[:, None]
+    complex_pole = np.abs(lam.imag) > 0
+    basis = np.hstack([powers.real, -powers.imag[:, complex_pole]])
+    res = np.zeros((n_rows, 2 * n_s))
+    for dl in np.unique(delay):  # weighted least squares on the spectra of the tails
+        sel = np.flatnonzero(delay == dl)
+        b = basis[: n_lags - dl]
+        lhs = np.fft.rfft(b, n_fft, axis=0) * weight[:, None]
+        rhs = np.fft.rfft(rows[sel, dl:], n_fft, axis=1).T * weight[:, None]
+        coef = np.linalg.lstsq(np.vstack([lhs.real, lhs.imag]), np.vstack([rhs.real, rhs.imag]), rcond=None)[
+            0
+        ]
+        res[sel, :n_s] = coef[:n_s].T
+        res[np.ix_(sel, n_s + np.flatnonzero(complex_pole))] = coef[n_s:].T
+    head = np.zeros((n_rows, hl), np.float32)
+    res = res.astype(np.float32)  # as the kernel uses them
+    model = np.zeros_like(rows)
+    for r in range(n_rows):
+        head[r] = rows[r, base[r] : base[r] + hl]
+        model[r, base[r] : base[r] + hl] = head[r]
+        model[r, base[r] + hl :] = basis[: n_lags - base[r] - hl] @ _coefficients(res[r], complex_pole)
+    error = float(np.abs(model - rows).max() / big)
+    return {
+        "head": head,
+        "base": base.astype(np.int64),
+        "res": res,
+        "lam": np.concatenate([lam.real, lam.imag]),
+        "error": np.array(error),
+    }
+
+
+def _coefficients(res: np.ndarray, complex_pole: np.ndarray) -> np.ndarray:
+    """The least-squares unknowns of fit_poles from a row of residues (real parts, then the
+    imaginary parts of the complex poles)."""
+    n_s = complex_pole.size
+    return np.concatenate([res[:n_s], res[n_s:][complex_pole]]).astype(float)
+
+
+def _weights(rows: np.ndarray, n_fft: int) -> np.ndarray:
+    """Weights of the pole fit on the rfft grid of ``n_fft``: one over the square root of the
+    rows' summed power spectrum, smoothed over a third of an octave, held constant below 0.005
+    and above 0.4 of the rate, within 60 dB of the largest (so that every band of what the
+    passing wheels excite is fitted to about the same relative accuracy)."""
+    power = (np.abs(np.fft.rfft(rows[::3], n_fft, axis=1)) ** 2).sum(axis=0)
+    k = np.arange(power.size)
+    lo = np.floor(k * 2 ** (-1 / 6)).astype(int)
+    hi = np.minimum(np.ceil(k * 2 ** (1 / 6)).astype(int) + 1, power.size)
+    cum = np.concatenate([[0.0], np.cumsum(power)])
+    smooth = (cum[hi] - cum[lo]) / (hi - lo)
+    k_lo, k_hi = int(0.005 * n_fft), int(0.4 * n_fft)
+    smooth[:k_lo], smooth[k_hi:] = smooth[k_lo], smooth[k_hi]
+    w = 1.0 / np.sqrt(smooth)
+    w = np.minimum(w, 1000.0 * w.min())
+    return w / w.max()
+
+
+def _pencil(rows: np.ndarray, delay: np.ndarray, rank: int) -> np.ndarray:
+    """The shared poles (fit_poles): the row tails from their delays (every 4th row whose tail
+    is at least half the lags), their 40 leading singular vectors (scaled by the singular
+    values), a matrix pencil of ``rank`` on their Hankel matrices stacked (pencil parameter a
+    third of the length). Weighting the tails as the residues are weighted gave worse poles."""
+    n_rows, n_lags = rows.shape
+    use = np.arange(0, n_rows, 4)
+    use = use[delay[use] <= n_lags // 2]
+    n_t = n_lags - int(delay[use].max())
+    tails = np.array([rows[r, delay[r] : delay[r] + n_t] for r in use])
+    _, sv, vt = np.linalg.svd(tails, full_matrices=False)
+    signals = vt[:40] * sv[:40, None]
+    pencil = signals.shape[1] // 3
+    hankel = np.vstack([np.lib.stride_tricks.sliding_window_view(x, pencil + 1) for x in signals])
+    v = np.linalg.svd(hankel, full_matrices=False)[2][:rank].T
+    lam = np.linalg.eigvals(np.linalg.lstsq(v[:-1], v[1:], rcond=None)[0])
+    lam = lam[lam.imag >= -1e-12]  # the pencil of real data: conjugate pairs, or real
+    lam = np.where(np.abs(lam.imag) <= 1e-12, lam.real + 0j, lam)
+    radius = np.abs(lam)
+    lam = np.where(radius > 1.0 - 5e-4, lam / radius * (1.0 - 5e-4), lam)
+    return lam[np.lexsort((lam.imag, lam.real))]  # a fixed order
+
+
+def sensor_poles(tr: track.Track, spec: SensorTableSpec, progress=None, use_cache: bool = True):
+    """The pole form of the sensor table of (track, spec) (:func:`fit_poles` with
+    POLE_HEAD, POLE_RANK, POLE_ONSET), from the disk cache when present:
+    (arrays, [CacheInfo of the table if it was needed, CacheInfo of the fit])."""
+    text = (
+        f"sensor-poles v{POLE_VERSION}|{POLE_HEAD}|{POLE_RANK}|{POLE_ONSET!r}"
+        f"|sensor v{VERSION}|{tr!r}|{spec!r}|{greens.VERSION}"
+    )
+    infos = []
+
+    def build():
+        arrays, info = sensor_table(tr, spec, progress, use_cache)
+        infos.append(info)
+        rows = arrays["rows"]
+        fitted = fit_poles(rows, POLE_HEAD, POLE_RANK, POLE_ONSET)
+        return fitted | {"rel": arrays["rel"], "truncation": np.array(truncation(rows))}
+
+    def check(a):
+        n_rows = a["head"].shape[0]
+        return (
+            cache.finite(a)
+            and a["head"].shape == (n_rows, POLE_HEAD)
+            and a["base"].shape == a["rel"].shape == (n_rows,)
+            and a["res"].shape == (n_rows, a["lam"].size)
+            and a["lam"].size % 2 == 0
+            and bool(np.all((a["base"] >= 0) & (a["base"] + POLE_HEAD <= spec.n_lags)))
+        )
+
+    arrays, info = cache.load_or_build("sensorpoles", text, build, check, use_cache)
+    return arrays, infos + [info]
+
+
 def differentiator(order: int, taps: int = DERIV_TAPS, band: float = DERIV_BAND) -> np.ndarray:
     """Linear-phase FIR whose response is ``(i w)^order`` (w in rad/sample) up to ``band``
     of the sample rate, by least squares on 400 frequencies (delay ``(taps - 1) / 2``)."""
@@ -162,6 +325,23 @@ class _Fir:
         return self._oaconvolve(buf, self.h[None, :], mode="valid", axes=1)
 
 
+class _DirectFir(_Fir):
+    """:class:`_Fir` in direct form (tablekernels.fir_valid): for the short filters of the
+    trackside stage, where the FFT convolution's set-up cost most of the stage, and whose
+    outputs then do not depend on the chunking, to the bit."""
+
+    def __init__(self, h: np.ndarray, start: np.ndarray):
+        super().__init__(h, start)
+        self._reversed = np.ascontiguousarray(self.h[::-1])
+
+    def push(self, x: np.ndarray) -> np.ndarray:
+        buf = np.ascontiguousarray(np.concatenate([self.hist, x], axis=1), dtype=float)
+        self.hist = buf[:, buf.shape[1] - (self.h.size - 1) :]
+        out = np.empty((x.shape[0], x.shape[1]))
+        tablekernels.fir_valid(buf, self._reversed, out)
+        return out
+
+
 class _Point:
     """One sensor table in use: padded rows (GROUP zero columns in front and behind, a zero
     row at the end), track position of row 0, row onsets, the ring of future values."""
@@ -185,6 +365,42 @@ class _Point:
         return out
 
 
+def _four_lanes(a: np.ndarray) -> np.ndarray:
+    """Real parts then imaginary parts along the last axis, each padded with zero poles to a
+    multiple of 4 (the kernel sums the poles in four lanes)."""
+    n_s = a.shape[-1] // 2
+    widths = [(0, 0)] * (a.ndim - 1) + [(0, -n_s % 4)]
+    return np.concatenate([np.pad(a[..., :n_s], widths), np.pad(a[..., n_s:], widths)], axis=-1)
+
+
+class _PolePoint:
+    """One sensor point in the pole form (:func:`fit_poles`, tablekernels.scatter_poles): the
+    heads, the residues, the rings of the heads' future values and of the poles' future
+    inputs, the pole states."""
+
+    def __init__(self, arrays: dict, n_lags: int, x0: float, step: float):
+        g = kernels.GROUP
+        self.n_lags = n_lags
+        head = np.asarray(arrays["head"], np.float32)
+        self.head = np.ascontiguousarray(np.pad(head, ((0, 0), (3, 3))))  # zero columns around
+        self.base = np.ascontiguousarray(arrays["base"], np.int64)
+        self.res = np.ascontiguousarray(_four_lanes(np.asarray(arrays["res"])), np.float32)
+        self.lam = np.ascontiguousarray(_four_lanes(np.asarray(arrays["lam"], float)))
+        self.x0, self.step = x0, step
+        self.ring = np.zeros(tablekernels.SENSOR_BLOCK + n_lags + 2 * g)
+        self.pring = np.zeros((1 << int(np.ceil(np.log2(n_lags + 2 * g)))) * self.lam.size, np.float32)
+        self.state = np.zeros(self.lam.size)
+        self.where = np.zeros(2, np.int64)
+
+    def run(self, force: np.ndarray, pos: np.ndarray) -> np.ndarray:
+        out = np.empty(force.shape[1])
+        tablekernels.scatter_poles(
+            self.head, self.base, self.res, self.lam, self.x0, self.step, self.ring, self.pring,
+            self.state, self.where, force, pos, out,
+        )  # fmt: skip
+        return out
+
+
 class TracksideStage:
     """The fixed-sensor output stage of a Simulator (module docstring).
 
@@ -205,8 +421,12 @@ class TracksideStage:
         p0: np.ndarray,
         progress=None,
         use_cache: bool = True,
+        form: str | None = None,
     ):
         self.sensors = tuple(sensors)
+        self.form = DEFAULT_FORM if form is None else form
+        if self.form not in FORMS:
+            raise ValueError(f"trackside form = {self.form!r}: must be one of {', '.join(FORMS)}")
         self.decimation = validate.integer("decimation", decimation, 1, 2)
         self.fs = engine_fs_hz / self.decimation
         self.reach = validate.in_range("sensor reach_m", reach_m, 2.0, 200.0, "m")
@@ -215,34 +435,50 @@ class TracksideStage:
         self.builds: list[cache.CacheInfo] = []
         self.points: list[list[_Point]] = []
         self.truncation = {}
+        self.fit_error = {}
         for s in self.sensors:
             s.check_on(d)
             xs = [s.x_m] + ([] if s.shear_gauges_m is None else list(s.shear_gauges_m))
-            pts = []
+            pts, errors = [], []
             for j, x in enumerate(xs):
                 quantity = "displacement" if j == 0 else "shear"
                 # the bay phase to 1 nm: x % d of positions written as decimals differs in the
                 # last bits from bay to bay, and each value was a table of its own
                 spec = SensorTableSpec(round(float(x % d), 9) % d, self.fs, n_lags, self.reach, quantity)
-                arrays, info = sensor_table(tr, spec, progress, use_cache)
-                self.builds.append(info)
+                if self.form == "table":
+                    arrays, info = sensor_table(tr, spec, progress, use_cache)
+                    self.builds.append(info)
+                else:
+                    arrays, infos = sensor_poles(tr, spec, progress, use_cache)
+                    self.builds.extend(infos)
+                    errors.append(float(arrays["error"]))
                 x0 = np.floor(x / d) * d + float(arrays["rel"][0])
-                pts.append(_Point(arrays["rows"], x0, d / spec.phases))
+                if self.form == "table":
+                    pts.append(_Point(arrays["rows"], x0, d / spec.phases))
+                else:
+                    pts.append(_PolePoint(arrays, n_lags, x0, d / spec.phases))
                 if j == 0:
-                    tab = arrays["rows"]
-                    self.truncation[s.name] = float(np.abs(tab[[0, -1]]).max() / np.abs(tab).max())
+                    self.truncation[s.name] = (
+                        float(arrays["truncation"])
+                        if "truncation" in arrays
+                        else (truncation(arrays["rows"]))
+                    )
             self.points.append(pts)
+            if errors:
+                self.fit_error[s.name] = tuple(errors)
         p0 = np.asarray(p0, float)
         self.n_w = p0.size
         import scipy.signal
 
         self._decim = (
-            _Fir(scipy.signal.firwin(DECIM_TAPS, 0.9 / self.decimation), p0) if self.decimation > 1 else None
+            _DirectFir(scipy.signal.firwin(DECIM_TAPS, 0.9 / self.decimation), p0)
+            if self.decimation > 1
+            else None
         )
         self._deriv = [
             (
-                _Fir(differentiator(1) * self.fs, np.zeros(1)),
-                _Fir(differentiator(2) * self.fs**2, np.zeros(1)),
+                _DirectFir(differentiator(1) * self.fs, np.zeros(1)),
+                _DirectFir(differentiator(2) * self.fs**2, np.zeros(1)),
             )
             for _ in self.sensors
         ]
@@ -314,5 +550,5 @@ class TracksideStage:
                 rows += [aligned[1, lo:], aligned[2, lo:], aligned[1, lo:] - aligned[2, lo:]]
             names, units = zip(*s.channels, strict=True)
             out[s.name] = Chunk(start + lo, self.fs, names, units, np.array(rows))
-        self._out_next = first_stage + n_group - delay
+        self._out_next = max(self._out_next, first_stage + n_group - delay)  # never back: small first pushes
         return out
