@@ -9,6 +9,7 @@ import rollnoise_core as rc
 from rollnoise_core import decay, spectra, trackside, train
 from rollnoise_core.chunk import Chunk
 from rollnoise_core.damping import Damping
+from rollnoise_core.scenario import from_parameters
 from rollnoise_core.sensors import Measurement, TracksideSensor
 from rollnoise_core.timedomain import Simulator
 
@@ -211,3 +212,153 @@ def test_axle_box_acceleration_is_the_rigid_mass_response():
         )
         assert np.abs(10 * np.log10(ratio)).max() < 0.5, np.round(10 * np.log10(ratio), 2)
         assert np.median(np.real(h1[1:]) * mass) < -0.9  # in phase with -F/M
+
+
+# ----------------------------------------------------------------------------------------
+# The pole form of the moving-to-fixed transfer against the full table
+
+PASSING = (
+    TracksideSensor("midspan", 30.2475),
+    TracksideSensor("sleeper", 31.61),
+    TracksideSensor("wild", 33.0, (32.8, 33.1)),
+)
+KIND = {"rail_displacement": "displacement", "rail_velocity": "velocity", "rail_acceleration": "acceleration"}
+
+
+def _stage(s, ref: trackside.TracksideStage, form: str) -> trackside.TracksideStage:
+    """A stage of ``form`` with the parameters of the simulator's stage ``ref``."""
+    p0 = np.array([w.preload_n for w in s.wheelsets])
+    n_lags = ref.points[0][0].n_lags
+    return trackside.TracksideStage(
+        s.track, s.sensors, ref.fs * ref.decimation, ref.decimation,
+        n_lags / ref.fs, ref.reach, p0, form=form,
+    )  # fmt: skip
+
+
+def _both_forms(case: str, sensors, seed=3):
+    """A coach at 200 km/h past ``sensors``, the rows of one engine run fed to a table-form
+    and a pole-form stage: ({sensor: (table Chunk, poles Chunk)}, preload, poles stage)."""
+    s = from_parameters(case, speed_kmh=200.0)
+    s = s.replace(train=train.preset("coach", s.wheel), sensors=sensors)
+    sim = Simulator(s, fs_hz=25600.0, seed=seed)
+    stages = {f: _stage(s, sim.trackside, f) for f in trackside.FORMS}
+    got = {f: {} for f in stages}
+    inner = sim.trackside.push
+
+    def push(index, force, position):  # the engine's rows to both forms
+        for f, st in stages.items():
+            for name, c in st.push(index, force, position).items():
+                if c.n_samples:  # as OutputStages keeps them
+                    got[f].setdefault(name, []).append(c)
+        return inner(index, force, position)
+
+    sim.trackside.push = push
+    last = max(x.x_m for x in sensors) + sim.sensor_reach + float(np.max(sim.offsets))
+    n = int((last - sim.x_start) / s.speed_mps * sim.fs)
+    for _ in range(-(-n // 16384)):
+        sim.advance(16384)
+    out = {x.name: tuple(Chunk.concatenate(got[f][x.name]) for f in ("table", "poles")) for x in sensors}
+    return out, s.preload_n, stages["poles"]
+
+
+def _check_against_table(case: str, sensors):
+    """Per 1/3-octave band 100 Hz - 5 kHz within 0.3 dB of the table form for the rail
+    channels, the wheel load within 0.5 % of the static load at every instant."""
+    streams, p0, st = _both_forms(case, sensors)
+    centres = spectra.third_octave_centres(100, 5000)
+    worst = {}
+    for name, (ref, got) in streams.items():
+        assert ref.first_sample_index == got.first_sample_index and ref.n_samples == got.n_samples
+        for q in ref.names:
+            a, b = ref[q], got[q]
+            if q in KIND:
+                la, lb = (
+                    spectra.band_levels(*spectra.welch(x - x.mean(), ref.fs_hz, 4096), centres, KIND[q])
+                    for x in (a, b)
+                )
+                worst[f"{name}/{q}"] = float(np.abs(lb - la).max())
+            elif q == "wheel_load":
+                assert np.abs(a).max() > 0.9 * p0  # the wheels passed the crib
+                worst[f"{name}/{q} / P0"] = float(np.abs(b - a).max() / p0)
+    bands = {k: v for k, v in worst.items() if not k.endswith("P0")}
+    loads = {k: v for k, v in worst.items() if k.endswith("P0")}
+    assert max(bands.values()) < 0.3, worst
+    assert not loads or max(loads.values()) < 0.005, worst
+    return st
+
+
+@pytest.mark.slow
+def test_pole_form_matches_the_table_for_a_coach_over_stiff_pads():
+    """The sleeper and the WILD crib over stiff pads, the harder track (its stop band at
+    400-630 Hz), against the full table (_check_against_table)."""
+    _check_against_table("stiff-300", PASSING[1:])
+
+
+@pytest.mark.validate  # long: make validate (README, Validation)
+@pytest.mark.parametrize("case", ["stiff-300", "soft-300"])
+def test_pole_form_matches_the_table_for_a_coach(case):
+    """Midspan, sleeper and WILD crib, stiff and soft pads (_check_against_table)."""
+    _check_against_table(case, PASSING)
+
+
+def _stage_alone(form: str):
+    s = from_parameters("stiff-300", speed_kmh=200.0)
+    p0 = np.full(4, 65e3)
+    return trackside.TracksideStage(s.track, PASSING[2:], 25600.0, 2, 0.06, 30.0, p0, form=form), p0
+
+
+def _drive(st, p0, chunks, n=24000, seed=0):
+    """Forces (preload + noise) and positions of 4 wheels at 200 km/h past the crib, pushed in
+    chunks of the given sizes (cycled); the stream's Chunks concatenated."""
+    rng = np.random.default_rng(seed)
+    force = p0[:, None] + 2e3 * rng.standard_normal((4, n))
+    x = 33.0 - 31.0 + 200 / 3.6 / 25600.0 * np.arange(n)
+    pos = x[None, :] - np.array([0.0, 2.5, 17.5, 20.0])[:, None]
+    got, i, k = [], 0, 0
+    while i < n:
+        m = min(chunks[k % len(chunks)], n - i)
+        got += [c for c in st.push(i, force[:, i : i + m], pos[:, i : i + m]).values() if c.n_samples]
+        i, k = i + m, k + 1
+    return Chunk.concatenate(got)
+
+
+@pytest.mark.kernels  # make test also runs it bounds-checked
+def test_pole_form_gives_the_same_bits_whatever_the_chunking():
+    """Both forms (and the stage's filters) pushed in one chunk and in chunks of 1, 37, 4096,
+    5, 1000 samples, each stage built anew (from the cached fit): the same samples, bit for
+    bit; the forms agree to a fraction of the wheel load."""
+    out = {}
+    for form in trackside.FORMS:
+        whole = _drive(_stage_alone(form)[0], np.full(4, 65e3), [24000])
+        cut = _drive(_stage_alone(form)[0], np.full(4, 65e3), [1, 37, 4096, 5, 1000])
+        assert (whole.first_sample_index, whole.n_samples) == (cut.first_sample_index, cut.n_samples)
+        assert np.abs(whole["wheel_load"]).max() > 4e4  # the wheels were on the crib
+        assert np.array_equal(whole.data, cut.data), form
+        out[form] = whole["wheel_load"]
+    assert np.abs(out["poles"] - out["table"]).max() < 0.005 * 65e3
+
+
+def test_pole_form_reports_its_fit_error():
+    """fit_error per sensor, one value per point: the largest |model - table| relative to the
+    table's largest value, recomputed here from the fitted arrays; the table form has none."""
+    st, _ = _stage_alone("poles")
+    assert _stage_alone("table")[0].fit_error == {}
+    errors = st.fit_error["wild"]
+    assert len(errors) == 3 and all(0 < e < 2e-3 for e in errors)
+    s = from_parameters("stiff-300", speed_kmh=200.0)
+    d = s.track.spacing_m
+    spec = trackside.SensorTableSpec(round(33.0 % d, 9) % d, 12800.0, 768, 30.0)
+    rows = trackside.sensor_table(s.track, spec)[0]["rows"]
+    fit = trackside.sensor_poles(s.track, spec)[0]
+    n_s = fit["lam"].size // 2
+    lam = fit["lam"][:n_s] + 1j * fit["lam"][n_s:]
+    res = fit["res"][:, :n_s].astype(float) + 1j * fit["res"][:, n_s:]
+    model = np.zeros_like(rows)
+    h = trackside.POLE_HEAD
+    for r in range(0, rows.shape[0]):
+        b = int(fit["base"][r])
+        model[r, b : b + h] = fit["head"][r]
+        j = np.arange(rows.shape[1] - b - h)
+        model[r, b + h :] = (res[r] * lam ** j[:, None]).sum(axis=1).real
+    assert np.isclose(np.abs(model - rows).max() / np.abs(rows).max(), errors[0], rtol=1e-6)
+    assert np.all(np.abs(lam) < 1)
