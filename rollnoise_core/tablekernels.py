@@ -13,7 +13,7 @@ wheel forces, scattered from its table into a ring, as the table engine scatters
 from __future__ import annotations
 
 import numpy as np
-from numba import float64, njit, uint64
+from numba import njit, uint64
 
 from .kernels import GROUP, _scatter
 
@@ -252,7 +252,7 @@ def scatter_poles(head, base, res, lam, x0, step, ring, pring, state, where, for
     three zero columns; base (n_rows,) int64, ``0 <= base[r] <= n_lags - H``, H >= GROUP; res
     (n_rows, 2 S) float32, the real parts of the S residues then the imaginary parts; lam
     (2 S,) float64 likewise; ring (SENSOR_BLOCK + n_lags + 2 GROUP,) the heads' future values,
-    shifted back every SENSOR_BLOCK samples; pring (M * 2 S,) the poles' future inputs, M a
+    shifted back every SENSOR_BLOCK samples; pring (M * 2 S,) float64 the poles' future inputs, M a
     power of two >= n_lags + 2 GROUP, circular; state (2 S,) the pole states; where [ring
     head, sample count mod M]. ``out`` gets the completed values. Every sum runs in a fixed
     order, so the result does not depend on the chunking."""
@@ -266,8 +266,8 @@ def scatter_poles(head, base, res, lam, x0, step, ring, pring, state, where, for
     h = where[0]
     t = where[1]
     rows = np.empty(GROUP, np.int64)
-    ca = np.empty(GROUP, np.float32)
-    cb = np.empty(GROUP, np.float32)
+    ca = np.empty(GROUP)
+    cb = np.empty(GROUP)
     for g0 in range(0, n, GROUP):
         for a in range(n_w):
             inside = True
@@ -337,7 +337,7 @@ def _group_head(ring, at, head, rows, ca, cb, n):
     a0, a1, a2, a3 = ca[0], ca[1], ca[2], ca[3]
     b0, b1, b2, b3 = cb[0], cb[1], cb[2], cb[3]
     for p in range(n):
-        ring[at + p] += float64(
+        ring[at + p] += (
             a0 * head[r0, p + uint64(3)]
             + b0 * head[r0 + o, p + uint64(3)]
             + a1 * head[r1, p + uint64(2)]

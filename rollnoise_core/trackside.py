@@ -388,7 +388,7 @@ class _PolePoint:
         self.lam = np.ascontiguousarray(_four_lanes(np.asarray(arrays["lam"], float)))
         self.x0, self.step = x0, step
         self.ring = np.zeros(tablekernels.SENSOR_BLOCK + n_lags + 2 * g)
-        self.pring = np.zeros((1 << int(np.ceil(np.log2(n_lags + 2 * g)))) * self.lam.size, np.float32)
+        self.pring = np.zeros((1 << int(np.ceil(np.log2(n_lags + 2 * g)))) * self.lam.size)
         self.state = np.zeros(self.lam.size)
         self.where = np.zeros(2, np.int64)
 
