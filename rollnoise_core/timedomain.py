@@ -66,6 +66,7 @@ from .scenario import Scenario
 from .seenwheels import SeenWheels
 from .sensors import WHEELSET_QUANTITIES
 from .span import Span
+from .trackside import FORMS
 from .train import MIN_SPACING_M
 
 QUANTITIES = WHEELSET_QUANTITIES
@@ -79,6 +80,7 @@ CONTACT_MODELS = ("hertz", "linear")
 ENGINES = ("harmonic", "table")
 SUPPORTS = ("discrete", "continuous")
 WHEELS = ("all", "seen")
+ALL_STEPPED = {"mode": "all", "stepped_share": 1.0}  # stats["wheels"] of wheels = 'all'
 IR_MAX_ERROR_DB = 0.25
 RUNTIME_FIELDS = ("speed_mps", "roughness_offset_db", "track", "preload_n", "name")
 DEFAULT_RAMP_S = 0.5  # start-up ramp of the roughness and the preloads [s]
@@ -181,8 +183,11 @@ def _coupling_options(coupling, coupling_reach_m) -> tuple[bool, float | None]:
     return coupling, validate.in_range("coupling_reach_m", coupling_reach_m, MIN_SPACING_M, 5000.0, "m")
 
 
-def _check_train(scenario: Scenario, engine: str) -> None:
-    """A train needs the harmonic engine and moving contacts."""
+def _check_train(scenario: Scenario, engine: str, wheels: str) -> None:
+    """A train, and stepping only the wheels seen, need the harmonic engine; a train needs
+    moving contacts."""
+    if wheels == "seen" and engine == "table":
+        raise ValueError("wheels = 'seen': needs engine = 'harmonic'")
     n = len(scenario.wheelsets)
     if engine == "table" and n > 1:
         raise ValueError(
@@ -296,7 +301,9 @@ class Simulator:
     sensor_reach_m: the trackside sensors see wheels within this distance [m]; wheels: ``all``
     (every wheelset stepped at every sample) or ``seen`` (a coupling group only while the
     trackside sensors see it, with a warm-up before; otherwise it holds its static
-    equilibrium: seenwheels.py); None: the scenario's.
+    equilibrium: seenwheels.py); None: the scenario's; sensor_form: the trackside sensors'
+    moving-to-fixed transfer, ``poles`` (exact heads and a fitted pole tail) or ``table`` (the
+    full table, the reference); None: trackside.DEFAULT_FORM (docs/engine.md §5).
     """
 
     def __init__(
@@ -319,6 +326,7 @@ class Simulator:
         sensor_reach_m: float = SENSOR_REACH_M,
         coupling_reach_m: float | None = None,
         wheels: str | None = None,
+        sensor_form: str | None = None,
     ):
         if not isinstance(scenario, Scenario):
             raise ValueError(f"scenario = {type(scenario).__name__}: must be a rollnoise_core.Scenario")
@@ -347,15 +355,14 @@ class Simulator:
             coupling_reach_m = scenario.coupling_reach_m
         self.coupling, self.coupling_reach = _coupling_options(coupling, coupling_reach_m)
         self.sensor_reach = validate.in_range("sensor_reach_m", sensor_reach_m, 2.0, 200.0, "m")
+        self.sensor_form = None if sensor_form is None else validate.choice("sensor_form", sensor_form, FORMS)
         self.wheels = validate.choice("wheels", scenario.wheels if wheels is None else wheels, WHEELS)
-        if self.wheels == "seen" and self.engine == "table":
-            raise ValueError("wheels = 'seen': needs engine = 'harmonic'")
         if x_start_m is None:
             x_start_m = self.default_x_start(scenario, ramp_s, self.sensor_reach)
         self.x_start = validate.in_range("x_start_m", x_start_m, -1e7, 1e7, "m")
         self.progress = progress
         self.use_cache = use_cache
-        _check_train(scenario, self.engine)
+        _check_train(scenario, self.engine, self.wheels)
         check_runnable(scenario, self.fs, self.n_lags, self.f_max)
         chans = channel_names(len(scenario.wheelsets))
         self.names = tuple(c[0] for c in chans)
@@ -427,7 +434,15 @@ class Simulator:
         self._ones = np.ones(0)
         ir_s = FIT_FACTOR * self.n_lags / self.fs  # the output stages: trackside sensors, chains
         self._stages = OutputStages(
-            s, self.fs, self.f_max, ir_s, self.sensor_reach, p0, self.progress, self.use_cache
+            s,
+            self.fs,
+            self.f_max,
+            ir_s,
+            self.sensor_reach,
+            p0,
+            self.progress,
+            self.use_cache,
+            self.sensor_form,
         )
         self.trackside = self._stages.trackside
         self.builds.extend(self._stages.builds)
@@ -663,9 +678,5 @@ class Simulator:
             "table_from_cache": all(b.from_cache for b in current),
             "table_builds": len(self.builds),
             "rail": self._rail.describe(),
-            "wheels": (
-                {"mode": "all", "stepped_share": 1.0}
-                if self._seen is None
-                else self._seen.describe(self._eng_index)
-            ),
+            "wheels": dict(ALL_STEPPED) if self._seen is None else self._seen.describe(self._eng_index),
         }

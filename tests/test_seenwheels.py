@@ -97,10 +97,8 @@ def test_seen_wheels_do_not_depend_on_chunk_sizes(chunks):
     s = coach(coupling_reach_m=3.0, wheels="seen")
     runs = [passage(s, chunk=c, sensor_reach_m=5.0)[1] for c in chunks]
     assert runs[0].keys() == runs[1].keys()
-    assert np.array_equal(runs[0]["wheelsets"], runs[1]["wheelsets"])
-    for k in runs[0]:  # the sensors' FFT filters round by their block lengths
-        scale = np.abs(runs[0][k]).max(axis=1, keepdims=True)
-        assert np.all(np.abs(runs[0][k] - runs[1][k]) <= 1e-10 * scale), k
+    for k in runs[0]:
+        assert np.array_equal(runs[0][k], runs[1][k]), k
 
 
 CHILD = """
@@ -148,3 +146,4 @@ def test_seen_wheels_need_sensors():
         Simulator(from_parameters("stiff-300").with_train("bogie"), wheels="seen")
     with pytest.raises(ValueError, match="wheels = 'often': must be one of"):
         from_parameters("stiff-300").replace(wheels="often")
+

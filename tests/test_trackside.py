@@ -362,3 +362,11 @@ def test_pole_form_reports_its_fit_error():
         model[r, b + h :] = (res[r] * lam ** j[:, None]).sum(axis=1).real
     assert np.isclose(np.abs(model - rows).max() / np.abs(rows).max(), errors[0], rtol=1e-6)
     assert np.all(np.abs(lam) < 1)
+
+
+def test_the_sensor_form_is_chosen_on_the_simulator():
+    s = from_parameters("stiff-300").replace(sensors=(TracksideSensor("midspan", 30.2475),))
+    assert Simulator(s, sensor_form="table").trackside.form == "table"
+    assert Simulator(s).trackside.form == trackside.DEFAULT_FORM == "poles"
+    with pytest.raises(ValueError, match=r"sensor_form = 'fast': must be one of 'poles', 'table'"):
+        Simulator(s, sensor_form="fast")
