@@ -37,6 +37,7 @@ class RoughnessInput:
         self._gain_ramp = None  # (start gain, end gain, samples done, total)
         self._profile = np.zeros(0)  # rail profile of the leading wheelset, for trailing ones
         self._profile_start = 0  # engine index of _profile[0]
+        self._weights: dict[float, np.ndarray] = {}  # interpolation weights by delay fraction
 
     def _new_stream(self, s: Scenario) -> RoughnessStream:
         v = s.speed_mps
@@ -57,6 +58,7 @@ class RoughnessInput:
         """A new sampling grid or contact patch: cross-fade to the stream of ``new``."""
         self._fade = (self._stream, 0, crossfade)
         self._stream = self._new_stream(new)
+        self._weights.clear()  # new delays
 
     def change_level(self, change_db: float, ramp: int) -> None:
         """Ramp the level by ``change_db`` [dB] over ``ramp`` samples."""
@@ -113,8 +115,10 @@ class RoughnessInput:
                 frac = 0.0
             j = i0 - whole - self._profile_start  # _profile index of sample i0, if frac = 0
             base = j - 1 if frac > 0.0 else j
-            x = (1.0 - frac if frac > 0.0 else 0.0) - taps
-            weights = np.sinc(x) * spectra.kaiser_window(x / INTERP_HALF)
+            weights = self._weights.get(frac)
+            if weights is None:  # one set per delay fraction: the same while the speed is
+                x = (1.0 - frac if frac > 0.0 else 0.0) - taps
+                weights = self._weights[frac] = np.sinc(x) * spectra.kaiser_window(x / INTERP_HALF)
             lo = base + taps[0]  # first _profile index that sample i0 uses
             seg = np.zeros(n + taps.size - 1)
             first = max(0, -lo)  # indices before the profile's start read zeros
