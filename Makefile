@@ -3,6 +3,10 @@ PYTHON ?= python3
 VENV   ?= .venv
 PY     := $(VENV)/bin/python
 VENV_ABS = $(abspath $(VENV))
+# one BLAS thread per process: the trackside sensors' pole fits (trackside.fit_poles) took
+# 44-67 s each with threads competing on 2 busy cores against 0.65 s with one, and their last
+# bits depend on the thread count (cached fits then repeat bit for bit)
+export OPENBLAS_NUM_THREADS ?= 1
 STAMP  := $(VENV)/.rollnoise-installed
 SOURCES := pyproject.toml setup.py setup.cfg package.xml resource/rollnoise_ros \
            $(wildcard ros_exec/*) \
