@@ -16,7 +16,7 @@ per band, and a long coupled run.
 * an 8-car train (32 wheelsets) with the coupling off, limited to 3 m and to 10 m, and the
   number of couplings the full computation would carry;
 * whole passages past a monitoring site (examples/eight-car-wild.yaml: an 11-crib WILD site and
-  4 rail accelerometers): the 8-car train at 160 km/h stepping only the bogies the sensors see,
+  4 rail accelerometers): the 8-car train at its speed stepping only the bogies the sensors see,
   the same with every wheelset stepped, and ``freight-20`` at 100 km/h; timed from sample 0
   (the leading bogie's warm-up) until the last wheelset has left the sensors' reach, with the
   share of the time in the trackside sensors;
@@ -221,11 +221,12 @@ def whole_passages(single_ns: float):
         f"sensor points), coupling within the bogies (3 m), from sample 0 to the last wheel out of reach:"
     )
     runs = (
-        ("eight-car 160 km/h, wheels seen", base, {}),
-        ("eight-car 160 km/h, wheels all", base, {"wheels": "all"}),
-        ("freight-20 100 km/h, wheels seen", base.with_train("freight-20").replace(speed_mps=100 / 3.6), {}),
+        ("eight-car, wheels seen", base, {}),
+        ("eight-car, wheels all", base, {"wheels": "all"}),
+        ("freight-20, wheels seen", base.with_train("freight-20").replace(speed_mps=100 / 3.6), {}),
     )
-    for label, s, kw in runs:
+    for name, s, kw in runs:
+        label = f"{name} {s.speed_mps * 3.6:.0f} km/h"
         ns, seconds, share, wheels = passage_cost(s, **kw)
         print(
             f"  {label:34s} {ns:7.0f} ns per sample ({1e9 / (ns * FS):4.2f}x real time, "

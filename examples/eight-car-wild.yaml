@@ -1,4 +1,4 @@
-# An 8-car passenger train (32 wheelsets, 211 m) at 160 km/h over stiff pads, past a WILD
+# An 8-car passenger train (32 wheelsets, 211 m) at 200 km/h over stiff pads, past a WILD
 # site of eleven sleeper cribs with shear gauges and four rail accelerometers. Wheelset 9 (the
 # second axle of the third coach) carries a 40 mm flat: the reference detector is
 # scored over the whole train against the ground truth (docs/defects.md).
@@ -7,7 +7,7 @@
 # only while the sensors see it (wheels: seen; docs/engine.md §4.8).
 # Run: rollnoise up --scenario examples/eight-car-wild.yaml
 case: stiff-300
-speed_kmh: 160
+speed_kmh: 200
 train: eight-car
 coupling_reach_m: 3
 wheels: seen

@@ -298,7 +298,10 @@ def cmd_simulate(args):
             **meta,
         )
     extra = f" and the streams {', '.join(streams)}" if streams else ""
-    print(f"wrote {n_total} samples x {len(sim.names)} channels ({', '.join(sim.names)}){extra} to {out}")
+    shown = (
+        ", ".join(sim.names) if len(sim.names) <= 22 else f"{', '.join(sim.names[:11])}, ..."
+    )  # a train: 11 per wheelset
+    print(f"wrote {n_total} samples x {len(sim.names)} channels ({shown}){extra} to {out}")
     if s.defects or detections:
         print(f"ground truth: {len(events)} events; reference detector: {len(detections)} detections")
 
