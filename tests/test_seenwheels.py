@@ -146,4 +146,3 @@ def test_seen_wheels_need_sensors():
         Simulator(from_parameters("stiff-300").with_train("bogie"), wheels="seen")
     with pytest.raises(ValueError, match="wheels = 'often': must be one of"):
         from_parameters("stiff-300").replace(wheels="often")
-
