@@ -2,9 +2,9 @@ rosbag2_bagfile_information:
   version: 9
   storage_identifier: mcap
   duration:
-    nanoseconds: 4001235036
+    nanoseconds: 3999910849
   starting_time:
-    nanoseconds_since_epoch: 1797454083991451433
+    nanoseconds_since_epoch: 1797952237080059188
   message_count: 501
   topics_with_message_count:
   - topic_metadata:
@@ -146,11 +146,11 @@ rosbag2_bagfile_information:
   files:
   - path: sample_0.mcap
     starting_time:
-      nanoseconds_since_epoch: 1797454083991451433
+      nanoseconds_since_epoch: 1797952237080059188
     duration:
-      nanoseconds: 4001235036
+      nanoseconds: 3999910849
     message_count: 501
   custom_data:
-    recorder: rollnoise_ros.record
+    recorder: rollnoise_ros.nodes.record
     log_time: receive time (system clock, ns); publish_time = source timestamp
   ros_distro: jazzy
