@@ -83,6 +83,8 @@ def test_example_files_load(path):
     "text, words",
     [
         ("speed: 200\n", ["'speed'", "not allowed", "speed_kmh"]),
+        ("wheels: often\n", ["wheels", "'often'", "'seen'"]),
+        ("coupling_reach_m: 0.5\n", ["coupling_reach_m", "0.5", "[1, 5000] m"]),
         ("speed_kmh: -5\n", ["speed", "-5"]),
         ("case: stiff-301\n", ["case", "stiff-301", "stiff-300"]),
         ("train: tram\n", ["train", "tram", "coach"]),
