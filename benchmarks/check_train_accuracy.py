@@ -1,0 +1,95 @@
+"""The fast path for whole trains against the full computation, on a coach and on a 3-car
+section of the eight-car train, at 200 km/h over stiff pads, past the sensors of
+examples/eight-car-wild.yaml (an 11-crib WILD site and 4 rail accelerometers).
+
+Fast: the coupling within the bogies (coupling_reach_m 3), only the bogies the sensors see
+(wheels seen), the sensors' pole form. Full: every coupling, every wheelset at every sample,
+the full sensor tables. Same roughness seed, whole passages. Prints, per channel kind, the
+largest 1/3-octave band difference from 100 Hz to 5 kHz over the passage (trackside channels;
+the wheelsets' contact force and rail acceleration while the sensors see them) and the largest
+wheel-load difference relative to the static load at any instant.
+
+Run: python benchmarks/check_train_accuracy.py
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from rollnoise_core import scenario_file, spectra, train
+from rollnoise_core.timedomain import Simulator
+
+FS = 25600.0
+CENTRES = spectra.third_octave_centres(100.0, 5000.0)
+
+
+def section(base, n_coaches: int):
+    eight = base.train
+    ws = eight.wheelsets[: 4 * n_coaches]
+    return base.replace(train=train.Train(ws, f"{n_coaches}-car section", 26.4 * n_coaches), defects=())
+
+
+def run(s, **kw):
+    sim = Simulator(s, fs_hz=FS, seed=5, **kw)
+    pts = [x for sn in s.sensors for x in (sn.x_m, *(sn.shear_gauges_m or ()))]
+    end = max(pts) + sim.sensor_reach + s.wheelsets[-1].offset_m
+    n = int(np.ceil((end - sim.x_start) / s.speed_mps * FS))
+    out: dict[str, list] = {}
+    for span in sim.spans(n, 4096):
+        out.setdefault("", []).append(span.chunk.data)
+        for k, c in span.streams.items():
+            out.setdefault(k, []).append(c.data)
+    return sim, {k: np.concatenate(v, axis=1) for k, v in out.items()}
+
+
+def levels(x, fs, kind):
+    return spectra.band_levels(*spectra.welch(x - x.mean(), fs, 4096), CENTRES, kind)
+
+
+def compare(label, s):
+    full_sim, full = run(s, coupling_reach_m=None, wheels="all", sensor_form="table")
+    fast_sim, fast = run(s.replace(coupling_reach_m=3.0, wheels="seen"))
+    worst: dict[str, float] = {}
+    for sn in s.sensors:
+        key = f"trackside/{sn.name}"
+        names = [n for n, _ in sn.channels]
+        for i, name in enumerate(names):
+            kind = "force" if name in ("shear_force_1", "shear_force_2", "wheel_load") else "acceleration"
+            d = float(
+                np.max(
+                    np.abs(
+                        levels(fast[key][i], fast_sim.trackside.fs, kind)
+                        - levels(full[key][i], full_sim.trackside.fs, kind)
+                    )
+                )
+            )
+            worst[name] = max(worst.get(name, 0.0), d)
+        if sn.shear_gauges_m is not None:
+            load = np.max(np.abs(fast[key][5] - full[key][5])) / s.preload_n
+            worst["wheel_load / P0 [%]"] = max(worst.get("wheel_load / P0 [%]", 0.0), 100 * float(load))
+    names = list(fast_sim.names)
+    for k in range(len(s.wheelsets)):  # the wheelset channels while the sensors see them
+        steps = ~fast_sim._seen.at_rest(k, 0, fast[""].shape[1], 0)
+        for q in ("contact_force", "rail_acceleration"):
+            i = names.index(f"wheelset_{k}/{q}")
+            kind = "force" if q == "contact_force" else "acceleration"
+            a, b = full[""][i][steps], fast[""][i][steps]
+            start = int(0.5 * FS)  # after the group's own ramp
+            d = float(np.max(np.abs(levels(b[start:], FS, kind) - levels(a[start:], FS, kind))))
+            worst[f"wheelset {q}"] = max(worst.get(f"wheelset {q}", 0.0), d)
+    print(f"{label}: full {full_sim.stats['rail']['states']} states; largest differences, fast - full:")
+    for name, d in worst.items():
+        unit = "" if name.endswith("[%]") else " dB"
+        print(f"  {name:28s} {d:7.3f}{unit}")
+
+
+def main():
+    base = scenario_file.load(Path(__file__).parents[1] / "examples" / "eight-car-wild.yaml")
+    for n in (1, 3):
+        compare(f"{n}-car section at {base.speed_mps * 3.6:.0f} km/h", section(base, n))
+
+
+if __name__ == "__main__":
+    main()
