@@ -50,8 +50,9 @@ from .sensors import TracksideSensor
 VERSION = 1
 FORMS = ("poles", "table")  # the forms of the moving-to-fixed transfer (TracksideStage)
 DEFAULT_FORM = "poles"
-POLE_VERSION = 1  # of the fitted pole form (sensor_poles)
+POLE_VERSION = 2  # of the fitted pole form (sensor_poles)
 POLE_HEAD = 48  # exact lags from each row's onset in the pole form
+POLE_ONSET_STEP = 8  # the rows' onsets in the pole form: monotone away from the sensor, multiples of this
 POLE_RANK = 64  # rank of the pole fit (conjugate pairs count twice: about 33 complex poles)
 POLE_ONSET = 1e-4  # a row's head starts where it first exceeds this share of the table's largest value
 PHASES = 32  # source positions per bay of a sensor table
@@ -140,10 +141,13 @@ def truncation(rows: np.ndarray) -> float:
     return float(np.abs(rows[[0, -1]]).max() / np.abs(rows).max())
 
 
-def fit_poles(rows: np.ndarray, head_lags: int, rank: int, onset_share: float) -> dict:
+def fit_poles(
+    rows: np.ndarray, head_lags: int, rank: int, onset_share: float, onset_step: int = POLE_ONSET_STEP
+) -> dict:
     """The pole form of a sensor table (module docstring): per row r an exact head of
     ``head_lags`` = H lags from its onset ``base[r]`` (the first lag whose value exceeds
-    ``onset_share`` of the table's largest |value|; at most ``n_lags - H``), and from lag
+    ``onset_share`` of the table's largest |value|; at most ``n_lags - H``; then lowered by
+    :func:`shared_onsets` to multiples of ``onset_step``, so that neighbouring rows share it), and from lag
     ``D_r = base[r] + H`` on shared poles,
 
         rows[r, j] ~ Re sum_p R_p(r) lam_p^(j - D_r),   D_r <= j < n_lags,
@@ -169,6 +173,7 @@ def fit_poles(rows: np.ndarray, head_lags: int, rank: int, onset_share: float) -
     big = np.abs(rows).max()
     above = np.abs(rows) > onset_share * big
     base = np.minimum(np.where(above.any(axis=1), above.argmax(axis=1), n_lags), n_lags - hl)
+    base = shared_onsets(base, onset_step)
     delay = base + hl
     n_fft = 1 << int(np.ceil(np.log2(2 * n_lags)))
     weight = _weights(rows, n_fft)
@@ -203,6 +208,21 @@ def fit_poles(rows: np.ndarray, head_lags: int, rank: int, onset_share: float) -
         "lam": np.concatenate([lam.real, lam.imag]),
         "error": np.array(error),
     }
+
+
+def shared_onsets(onset: np.ndarray, step: int) -> np.ndarray:
+    """Row onsets lowered so that neighbouring rows share them: the largest sequence not above
+    ``onset`` that does not decrease away from its (first) smallest value on either side,
+    rounded down to a multiple of ``step``. The onsets from a threshold change at about 40 %
+    of the rows (their sleeper-periodic ripple and noise far out), and the pole kernel takes
+    its grouped path only where a group's rows share one (tablekernels.scatter_poles);
+    lowered, a row drops fewer of its leading values and leaves a few more lags to the poles."""
+    b = np.asarray(onset, np.int64)
+    c = int(np.argmin(b))
+    out = b.copy()
+    out[: c + 1] = np.minimum.accumulate(b[: c + 1])
+    out[c:] = np.minimum.accumulate(b[c:][::-1])[::-1]
+    return out // step * step
 
 
 def _coefficients(res: np.ndarray, complex_pole: np.ndarray) -> np.ndarray:
@@ -258,7 +278,7 @@ def sensor_poles(tr: track.Track, spec: SensorTableSpec, progress=None, use_cach
     POLE_HEAD, POLE_RANK, POLE_ONSET), from the disk cache when present:
     (arrays, [CacheInfo of the table if it was needed, CacheInfo of the fit])."""
     text = (
-        f"sensor-poles v{POLE_VERSION}|{POLE_HEAD}|{POLE_RANK}|{POLE_ONSET!r}"
+        f"sensor-poles v{POLE_VERSION}|{POLE_HEAD}|{POLE_RANK}|{POLE_ONSET!r}|{POLE_ONSET_STEP}"
         f"|sensor v{VERSION}|{tr!r}|{spec!r}|{greens.VERSION}"
     )
     infos = []
