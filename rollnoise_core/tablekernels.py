@@ -7,7 +7,8 @@ the periodic track; :func:`moving_free_table` -- the same for the continuously s
 Sensors (trackside.py): :func:`scatter_sensor` -- a fixed point's response to the moving
 wheel forces, scattered from its table into a ring, as the table engine scatters;
 :func:`scatter_poles` -- the same in the pole form (exact heads, a pole tail);
-:func:`fir_valid` -- the stage's direct-form filters.
+:func:`fir_valid` -- the stage's direct-form filters; :func:`fir_every` -- every n-th output
+of one (the force decimator).
 """
 
 from __future__ import annotations
@@ -186,6 +187,32 @@ def fir_valid(buf, taps_reversed, out):
             hk = taps_reversed[k]
             for i in range(n_out):
                 out[c, i] += hk * buf[c, i + k]
+
+
+@njit(cache=True)
+def fir_every(buf, taps_reversed, first, stride, out):
+    """The outputs ``first, first + stride, ...`` of :func:`fir_valid` (the same sums in the
+    same order, so the same bits): ``out[c, i] = sum_k taps_reversed[k] buf[c, first + i stride + k]``,
+    k ascending, on the input split into its ``stride`` phases (contiguous, so that the loop
+    over i vectorises). Shapes: buf (n_c, m), out (n_c, n), ``first + (n - 1) stride + taps <= m``."""
+    n_c, n_out = out.shape
+    m = buf.shape[1]
+    taps = taps_reversed.size
+    span = n_out + (taps + stride - 1) // stride
+    phase = np.zeros((stride, span))
+    for c in range(n_c):
+        for p in range(stride):
+            for i in range(span):
+                j = first + p + i * stride
+                phase[p, i] = buf[c, j] if j < m else 0.0
+        for i in range(n_out):
+            out[c, i] = 0.0
+        for k in range(taps):
+            hk = taps_reversed[k]
+            p = k % stride
+            o = k // stride
+            for i in range(n_out):
+                out[c, i] += hk * phase[p, o + i]
 
 
 @njit(cache=True)

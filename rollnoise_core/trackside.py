@@ -361,6 +361,15 @@ class _DirectFir(_Fir):
         tablekernels.fir_valid(buf, self._reversed, out)
         return out
 
+    def push_every(self, x: np.ndarray, first: int, stride: int, count: int) -> np.ndarray:
+        """The outputs ``first, first + stride, ...`` (``count`` of them) of :meth:`push`, only
+        those computed (a decimator: the same bits)."""
+        buf = np.ascontiguousarray(np.concatenate([self.hist, x], axis=1), dtype=float)
+        self.hist = buf[:, buf.shape[1] - (self.h.size - 1) :]
+        out = np.empty((x.shape[0], count))
+        tablekernels.fir_every(buf, self._reversed, first, stride, out)
+        return out
+
 
 class _Point:
     """One sensor table in use: padded rows (GROUP zero columns in front and behind, a zero
@@ -526,18 +535,19 @@ class TracksideStage:
             )
         self._engine_next += force.shape[1]
         dcm = self.decimation
-        if self._decim is not None:
-            filtered = self._decim.push(force)  # filtered[:, j] belongs to engine index - delay
-            first = index - self._decim.delay  # engine index of filtered[:, 0]
-        else:
-            filtered, first = force, index
+        # the filtered force j of this push belongs to engine index first + j (filter delay)
+        first = index - (0 if self._decim is None else self._decim.delay)
         self._x_hist = np.concatenate([self._x_hist, position], axis=1)
-        # stage samples i with engine index dcm * i in [first, first + filtered.shape[1])
+        # stage samples i with engine index dcm * i in [first, first + n)
         i0 = max(self._stage_next + self._stage_f.shape[1], -(-first // dcm))
-        i1 = (first + filtered.shape[1] - 1) // dcm + 1
-        if i1 > i0:
+        i1 = (first + force.shape[1] - 1) // dcm + 1
+        count = max(0, i1 - i0)
+        if self._decim is not None:  # only the kept outputs
+            f_new = self._decim.push_every(force, i0 * dcm - first if count else 0, dcm, count)
+        if count:
             sel = np.arange(i0, i1) * dcm
-            f_new = filtered[:, sel - first]
+            if self._decim is None:
+                f_new = force[:, sel - first]
             x_new = self._x_hist[:, sel - self._x_start]
             self._stage_f = np.concatenate([self._stage_f, f_new], axis=1)
             self._stage_x = np.concatenate([self._stage_x, x_new], axis=1)
