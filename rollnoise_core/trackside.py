@@ -545,12 +545,15 @@ class TracksideStage:
         if self._decim is not None:  # only the kept outputs
             f_new = self._decim.push_every(force, i0 * dcm - first if count else 0, dcm, count)
         if count:
-            sel = np.arange(i0, i1) * dcm
+            span = (count - 1) * dcm + 1
             if self._decim is None:
-                f_new = force[:, sel - first]
-            x_new = self._x_hist[:, sel - self._x_start]
-            self._stage_f = np.concatenate([self._stage_f, f_new], axis=1)
-            self._stage_x = np.concatenate([self._stage_x, x_new], axis=1)
+                f_new = force[:, i0 * dcm - first :][:, :span:dcm].copy()  # not the caller's array
+            x_new = self._x_hist[:, i0 * dcm - self._x_start :][:, :span:dcm]
+            if self._stage_f.shape[1]:
+                self._stage_f = np.concatenate([self._stage_f, f_new], axis=1)
+                self._stage_x = np.concatenate([self._stage_x, x_new], axis=1)
+            else:  # nothing waiting (pushes of a multiple of 2 GROUP samples)
+                self._stage_f, self._stage_x = f_new, x_new
         keep_from = max(0, (i1 * dcm) - self._x_start)
         self._x_hist = self._x_hist[:, keep_from:]
         self._x_start += keep_from
