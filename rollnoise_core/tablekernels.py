@@ -389,8 +389,11 @@ def _group_tail(pring, t, mask, res, rows, ca, cb):
     q1 = ((t + uint64(1)) & mask) * s2
     q2 = ((t + uint64(2)) & mask) * s2
     q3 = ((t + uint64(3)) & mask) * s2
-    for p in range(s2):
+    for p in range(s2):  # one slot per loop (the slots do not overlap)
         pring[q0 + p] += a0 * res[r0, p] + b0 * res[r0 + o, p]
+    for p in range(s2):
         pring[q1 + p] += a1 * res[r1, p] + b1 * res[r1 + o, p]
+    for p in range(s2):
         pring[q2 + p] += a2 * res[r2, p] + b2 * res[r2 + o, p]
+    for p in range(s2):
         pring[q3 + p] += a3 * res[r3, p] + b3 * res[r3 + o, p]
