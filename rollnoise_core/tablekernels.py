@@ -7,7 +7,8 @@ the periodic track; :func:`moving_free_table` -- the same for the continuously s
 Sensors (trackside.py): :func:`scatter_sensor` -- a fixed point's response to the moving
 wheel forces, scattered from its table into a ring, as the table engine scatters;
 :func:`scatter_poles` -- the same in the pole form (exact heads, a pole tail);
-:func:`fir_valid` -- the stage's direct-form filters.
+:func:`fir_valid` -- the stage's direct-form filters; :func:`fir_every` -- every n-th output
+of one (the force decimator).
 """
 
 from __future__ import annotations
@@ -189,6 +190,32 @@ def fir_valid(buf, taps_reversed, out):
 
 
 @njit(cache=True)
+def fir_every(buf, taps_reversed, first, stride, out):
+    """The outputs ``first, first + stride, ...`` of :func:`fir_valid` (the same sums in the
+    same order, so the same bits): ``out[c, i] = sum_k taps_reversed[k] buf[c, first + i stride + k]``,
+    k ascending, on the input split into its ``stride`` phases (contiguous, so that the loop
+    over i vectorises). Shapes: buf (n_c, m), out (n_c, n), ``first + (n - 1) stride + taps <= m``."""
+    n_c, n_out = out.shape
+    m = buf.shape[1]
+    taps = taps_reversed.size
+    span = n_out + (taps + stride - 1) // stride
+    phase = np.zeros((stride, span))
+    for c in range(n_c):
+        for p in range(stride):
+            for i in range(span):
+                j = first + p + i * stride
+                phase[p, i] = buf[c, j] if j < m else 0.0
+        for i in range(n_out):
+            out[c, i] = 0.0
+        for k in range(taps):
+            hk = taps_reversed[k]
+            p = k % stride
+            o = k // stride
+            for i in range(n_out):
+                out[c, i] += hk * phase[p, o + i]
+
+
+@njit(cache=True)
 def scatter_sensor(table, x0, step, onset, ring, head, force, pos, out):
     """Advance a fixed sensor (trackside.py) by ``force.shape[1]`` samples, a multiple of
     GROUP: for every wheel and group of GROUP samples whose positions ``pos`` [m] lie on the
@@ -362,8 +389,11 @@ def _group_tail(pring, t, mask, res, rows, ca, cb):
     q1 = ((t + uint64(1)) & mask) * s2
     q2 = ((t + uint64(2)) & mask) * s2
     q3 = ((t + uint64(3)) & mask) * s2
-    for p in range(s2):
+    for p in range(s2):  # one slot per loop (the slots do not overlap)
         pring[q0 + p] += a0 * res[r0, p] + b0 * res[r0 + o, p]
+    for p in range(s2):
         pring[q1 + p] += a1 * res[r1, p] + b1 * res[r1 + o, p]
+    for p in range(s2):
         pring[q2 + p] += a2 * res[r2, p] + b2 * res[r2 + o, p]
+    for p in range(s2):
         pring[q3 + p] += a3 * res[r3, p] + b3 * res[r3 + o, p]
