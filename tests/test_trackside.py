@@ -370,3 +370,27 @@ def test_the_sensor_form_is_chosen_on_the_simulator():
     assert Simulator(s).trackside.form == trackside.DEFAULT_FORM == "poles"
     with pytest.raises(ValueError, match=r"sensor_form = 'fast': must be one of 'poles', 'table'"):
         Simulator(s, sensor_form="fast")
+
+
+def test_shared_onsets_are_the_largest_monotone_steps_below_the_onsets():
+    """trackside.shared_onsets: not above the raw onsets, multiples of the step, not decreasing
+    away from the smallest on either side, and none could be raised by a step without breaking
+    one of these."""
+    rng = np.random.default_rng(7)
+    dist = np.abs(np.arange(-300, 301))
+    raw = (dist * 0.6 + rng.integers(0, 12, dist.size) + 5).astype(np.int64)  # a noisy V
+    out = trackside.shared_onsets(raw, 8)
+    c = int(np.argmin(out))
+    assert np.all(out <= raw) and np.all(out % 8 == 0)
+    assert np.all(np.diff(out[: c + 1]) <= 0) and np.all(np.diff(out[c:]) >= 0)
+    assert np.count_nonzero(np.diff(out)) < 0.2 * np.count_nonzero(np.diff(raw))  # shared runs
+
+    def valid(x):
+        k = int(np.argmin(x))
+        ok = np.all(x <= raw) and np.all(np.diff(x[: k + 1]) <= 0) and np.all(np.diff(x[k:]) >= 0)
+        return ok and np.all(x % 8 == 0)
+
+    for i in rng.choice(out.size, 60, replace=False):
+        up = out.copy()
+        up[i] += 8
+        assert not valid(up), i
