@@ -215,6 +215,24 @@ def fir_every(buf, taps_reversed, first, stride, out):
                 out[c, i] += hk * phase[p, o + i]
 
 
+@njit(cache=True, inline="always")
+def _group_rows(force, pos, a, g0, x0, step, n_rows, rows, ca, cb) -> bool:
+    """The table rows of wheel ``a``'s group of GROUP samples from ``g0`` (row ``(pos - x0) /
+    step``, blended linearly) and its forces split onto them: ``rows``, ``ca`` (row b, weight
+    1 - w), ``cb`` (row b + 1, weight w). False when a position lies off the rows
+    (``0 <= r < n_rows - 1`` fails): the group then counts for nothing."""
+    for k in range(GROUP):
+        r = (pos[a, g0 + k] - x0) / step
+        if not (0.0 <= r < n_rows - 1):
+            return False
+        b = int(r)
+        w = r - b
+        rows[k] = b
+        ca[k] = force[a, g0 + k] * (1.0 - w)
+        cb[k] = force[a, g0 + k] * w
+    return True
+
+
 @njit(cache=True)
 def scatter_sensor(table, x0, step, onset, ring, head, force, pos, out):
     """Advance a fixed sensor (trackside.py) by ``force.shape[1]`` samples, a multiple of
@@ -234,20 +252,12 @@ def scatter_sensor(table, x0, step, onset, ring, head, force, pos, out):
     cb = np.empty(GROUP)
     for g0 in range(0, n, GROUP):
         for a in range(n_w):
+            if not _group_rows(force, pos, a, g0, x0, step, n_rows, rows, ca, cb):
+                continue
             lo = n_lags
-            inside = True
             for k in range(GROUP):
-                r = (pos[a, g0 + k] - x0) / step
-                if not (0.0 <= r < n_rows - 1):
-                    inside = False
-                    break
-                b = int(r)
-                w = r - b
-                rows[k] = b
-                ca[k] = force[a, g0 + k] * (1.0 - w)
-                cb[k] = force[a, g0 + k] * w
-                lo = min(lo, onset[b], onset[b + 1])
-            if inside and lo < n_lags:
+                lo = min(lo, onset[rows[k]], onset[rows[k] + 1])
+            if lo < n_lags:
                 _scatter(ring, h, table, rows, ca, cb, lo, n_lags + GROUP)
         for k in range(GROUP):
             out[g0 + k] = ring[h + k]
@@ -297,18 +307,7 @@ def scatter_poles(head, base, res, lam, x0, step, ring, pring, state, where, for
     cb = np.empty(GROUP)
     for g0 in range(0, n, GROUP):
         for a in range(n_w):
-            inside = True
-            for i in range(GROUP):
-                r = (pos[a, g0 + i] - x0) / step
-                if not (0.0 <= r < n_rows - 1):
-                    inside = False
-                    break
-                b = int(r)
-                w = r - b
-                rows[i] = b
-                ca[i] = force[a, g0 + i] * (1.0 - w)
-                cb[i] = force[a, g0 + i] * w
-            if not inside:
+            if not _group_rows(force, pos, a, g0, x0, step, n_rows, rows, ca, cb):
                 continue
             bs = base[rows[0]]
             common = True

@@ -124,8 +124,9 @@ def test_seen_wheels_repeat_bit_for_bit_across_processes():
         subprocess.run([sys.executable, "-P", "-c", CHILD], capture_output=True, text=True, check=True).stdout
         for _ in range(2)
     }
-    assert len(digests) == 1 and len(digests.pop().strip()) == 64
-    assert hashlib.sha256(b"").hexdigest() not in digests
+    assert len(digests) == 1
+    digest = digests.pop().strip()
+    assert len(digest) == 64 and digest != hashlib.sha256(b"").hexdigest()
 
 
 @pytest.mark.parametrize(
