@@ -64,18 +64,20 @@ CONFIGS = {
 
 
 def _in_range(chunk, sim) -> bool:
-    """All wheels within every sensor's reach during this chunk."""
+    """All wheels within every sensor of ``sim``'s reach during this chunk."""
     xs = [chunk[f"wheelset_{k}/contact_position"] for k in range(len(sim.scenario.wheelsets))]
     lo, hi = min(float(x.min()) for x in xs), max(float(x.max()) for x in xs)
-    return all(abs(s.x_m - lo) < sim.sensor_reach and abs(s.x_m - hi) < sim.sensor_reach for s in SENSORS)
+    reach = sim.sensor_reach
+    return all(abs(s.x_m - lo) < reach and abs(s.x_m - hi) < reach for s in sim.scenario.sensors)
 
 
-def passage_costs(repeats: int) -> dict:
-    """Minimum ns per sample per configuration over chunks with all wheels in range."""
-    best = {k: np.inf for k in CONFIGS}
+def passage_costs(repeats: int, makers: dict, ref_key: str) -> dict:
+    """Minimum ns per sample per configuration (``makers``: name -> callable(seed) giving its
+    Simulator) over chunks with all wheels within the reach of ``ref_key``'s sensors."""
+    best = {k: np.inf for k in makers}
     for r in range(repeats):
-        sims = {k: Simulator(s, fs_hz=FS, seed=r) for k, s in CONFIGS.items()}
-        ref = sims["coach + 4 sensors"]
+        sims = {k: make(r) for k, make in makers.items()}
+        ref = sims[ref_key]
         seen = False
         while True:
             costs, inside = {}, None
@@ -267,17 +269,25 @@ def reach_errors(seconds: float):
         )
 
 
-def main(quick: bool):
-    repeats = 2 if quick else 5
+def one_wheel() -> float:
+    """ns per sample of one wheelset alone (stiff-300, 200 km/h): the minimum of five passes,
+    since the machine is shared."""
     one = Simulator(from_parameters("stiff-300", speed_kmh=200.0), fs_hz=FS, seed=0)
     one.advance(int(FS))
     single = np.inf
-    for _ in range(5):  # the minimum of five passes: the machine is shared
+    for _ in range(5):
         t0 = time.perf_counter()
         for _ in range(8):
             one.advance(CHUNK)
         single = min(single, (time.perf_counter() - t0) / (8 * CHUNK) * 1e9)
-    best = passage_costs(repeats)
+    return single
+
+
+def main(quick: bool):
+    repeats = 2 if quick else 5
+    single = one_wheel()
+    makers = {k: (lambda r, s=s: Simulator(s, fs_hz=FS, seed=r)) for k, s in CONFIGS.items()}
+    best = passage_costs(repeats, makers, "coach + 4 sensors")
     print(
         f"Coach at 200 km/h over stiff pads, 25.6 kHz, all wheels within reach of the sensors"
         f" ({repeats} passages):"
