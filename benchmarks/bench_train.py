@@ -19,7 +19,8 @@ per band, and a long coupled run.
   4 rail accelerometers): the 8-car train at its speed stepping only the bogies the sensors see,
   the same with every wheelset stepped, and ``freight-20`` at 100 km/h; timed from sample 0
   (the leading bogie's warm-up) until the last wheelset has left the sensors' reach, with the
-  share of the time in the trackside sensors;
+  share of the time in the trackside sensors; one core, and with the sensors on two threads
+  (the dual-core figure);
 * a coupled bogie over 1 h simulated (``--quick``: 2 min): peak force, rms per segment.
 
 Run: python benchmarks/bench_train.py [--quick]
@@ -225,7 +226,13 @@ def whole_passages(single_ns: float):
     runs = (
         ("eight-car, wheels seen", base, {}),
         ("eight-car, wheels all", base, {"wheels": "all"}),
+        ("eight-car, seen, 2 threads", base, {"threads": 2}),
         ("freight-20, wheels seen", base.with_train("freight-20").replace(speed_mps=100 / 3.6), {}),
+        (
+            "freight-20, seen, 2 threads",
+            base.with_train("freight-20").replace(speed_mps=100 / 3.6),
+            {"threads": 2},
+        ),
     )
     for name, s, kw in runs:
         label = f"{name} {s.speed_mps * 3.6:.0f} km/h"

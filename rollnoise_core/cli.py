@@ -265,6 +265,7 @@ def cmd_simulate(args):
         fs_hz=args.fs_hz,
         seed=options.check("seed", args.seed),
         progress=Progress("rail table"),
+        threads=options.check("threads", args.threads),
     )
     n_total = int(round(seconds * sim.fs))
     bar = Progress(f"simulating {seconds:g} s of {s.name}")
@@ -407,7 +408,7 @@ def add_commands(sub) -> None:
     sp.add_argument("--scenario", help="scenario file (YAML: train, track, sensors; docs/scenarios.md)")
     sp.add_argument("--seconds", type=float, default=10.0, help="simulated duration [s]")
     sp.add_argument("--out", required=True, help="output .npz (one array per channel + metadata)")
-    options.add_arguments(sp, ["fs_hz", "seed", "roughness_offset_db"], aliases=FS_ALIAS)
+    options.add_arguments(sp, ["fs_hz", "seed", "roughness_offset_db", "threads"], aliases=FS_ALIAS)
     sp.add_argument("--chunk", type=int, default=25600, help="samples per step")
     sp.add_argument("--damping", choices=MODELS, help="damping model (default: causal)")
     sp.set_defaults(func=cmd_simulate)

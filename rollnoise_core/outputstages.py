@@ -24,11 +24,21 @@ class OutputStages:
     """The stages of scenario ``s`` at the engine rate ``fs_hz``: trackside sensors at half the
     rate when ``f_max_hz <= 0.2 fs_hz`` (their tables ``ir_s`` long, wheels within ``reach_m``,
     preloads ``p0`` [N]; ``form`` of their transfer, trackside.FORMS, None for
-    trackside.DEFAULT_FORM), and one chain per measurement. ``builds``: how each table was
+    trackside.DEFAULT_FORM; on ``threads``), and one chain per measurement. ``builds``: how each table was
     obtained (cache.CacheInfo)."""
 
     def __init__(
-        self, s: Scenario, fs_hz, f_max_hz, ir_s, reach_m, p0: np.ndarray, progress, use_cache, form=None
+        self,
+        s: Scenario,
+        fs_hz,
+        f_max_hz,
+        ir_s,
+        reach_m,
+        p0: np.ndarray,
+        progress,
+        use_cache,
+        form=None,
+        threads=1,
     ):
         self._pending: dict[str, list[Chunk]] = {}
         self.measurements = s.measurements
@@ -37,7 +47,7 @@ class OutputStages:
         if s.sensors:
             decimation = 2 if f_max_hz <= 0.2 * fs_hz else 1  # half the rate when the band allows
             self.trackside = TracksideStage(
-                s.track, s.sensors, fs_hz, decimation, ir_s, reach_m, p0, progress, use_cache, form
+                s.track, s.sensors, fs_hz, decimation, ir_s, reach_m, p0, progress, use_cache, form, threads
             )
             self.builds.extend(self.trackside.builds)
         self.chains = {}

@@ -233,7 +233,7 @@ def _group_rows(force, pos, a, g0, x0, step, n_rows, rows, ca, cb) -> bool:
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def scatter_sensor(table, x0, step, onset, ring, head, force, pos, out):
     """Advance a fixed sensor (trackside.py) by ``force.shape[1]`` samples, a multiple of
     GROUP: for every wheel and group of GROUP samples whose positions ``pos`` [m] lie on the
@@ -269,7 +269,7 @@ def scatter_sensor(table, x0, step, onset, ring, head, force, pos, out):
     head[0] = h
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def scatter_poles(head, base, res, lam, x0, step, ring, pring, state, where, force, pos, out):
     """Advance a fixed sensor in the pole form (trackside.py, ``form="poles"``) by
     ``force.shape[1]`` samples, a multiple of GROUP (= 4):

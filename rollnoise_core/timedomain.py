@@ -303,7 +303,8 @@ class Simulator:
     trackside sensors see it, with a warm-up before; otherwise it holds its static
     equilibrium: seenwheels.py); None: the scenario's; sensor_form: the trackside sensors'
     moving-to-fixed transfer, ``poles`` (exact heads and a fitted pole tail) or ``table`` (the
-    full table, the reference); None: trackside.DEFAULT_FORM (docs/engine.md §5).
+    full table, the reference); None: trackside.DEFAULT_FORM (docs/engine.md §5); threads:
+    the trackside sensors run on this many threads, same results bit for bit.
     """
 
     def __init__(
@@ -327,6 +328,7 @@ class Simulator:
         coupling_reach_m: float | None = None,
         wheels: str | None = None,
         sensor_form: str | None = None,
+        threads: int = 1,
     ):
         if not isinstance(scenario, Scenario):
             raise ValueError(f"scenario = {type(scenario).__name__}: must be a rollnoise_core.Scenario")
@@ -351,22 +353,19 @@ class Simulator:
             if x_contact_m is None
             else validate.finite("x_contact_m", x_contact_m, "m")
         )
-        if coupling_reach_m is None:
-            coupling_reach_m = scenario.coupling_reach_m
-        self.coupling, self.coupling_reach = _coupling_options(coupling, coupling_reach_m)
+        reach = scenario.coupling_reach_m if coupling_reach_m is None else coupling_reach_m
+        self.coupling, self.coupling_reach = _coupling_options(coupling, reach)
         self.sensor_reach = validate.in_range("sensor_reach_m", sensor_reach_m, 2.0, 200.0, "m")
         self.sensor_form = None if sensor_form is None else validate.choice("sensor_form", sensor_form, FORMS)
         self.wheels = validate.choice("wheels", scenario.wheels if wheels is None else wheels, WHEELS)
-        if x_start_m is None:
-            x_start_m = self.default_x_start(scenario, ramp_s, self.sensor_reach)
-        self.x_start = validate.in_range("x_start_m", x_start_m, -1e7, 1e7, "m")
+        self.threads = options.check("threads", threads)
+        x0 = self.default_x_start(scenario, ramp_s, self.sensor_reach) if x_start_m is None else x_start_m
+        self.x_start = validate.in_range("x_start_m", x0, -1e7, 1e7, "m")
         self.progress = progress
         self.use_cache = use_cache
         _check_train(scenario, self.engine, self.wheels)
         check_runnable(scenario, self.fs, self.n_lags, self.f_max)
-        chans = channel_names(len(scenario.wheelsets))
-        self.names = tuple(c[0] for c in chans)
-        self.units = tuple(c[1] for c in chans)
+        self.names, self.units = zip(*channel_names(len(scenario.wheelsets)), strict=True)
         self.builds: list[cache.CacheInfo] = []
         self.lost_contact_samples = 0
         self._init_state(scenario)
@@ -443,6 +442,7 @@ class Simulator:
             self.progress,
             self.use_cache,
             self.sensor_form,
+            self.threads,
         )
         self.trackside = self._stages.trackside
         self.builds.extend(self._stages.builds)

@@ -28,6 +28,8 @@ and never delays it.
 * **Rate**: the forces are low-passed and decimated by ``decimation`` (2 when the band allows
   it: the table then has half the lags at half the rate, a quarter of the work) before they
   are scattered into the sensor's ring, as the table engine scatters (tablekernels.scatter_sensor).
+* **Threads**: the points are independent; ``threads`` > 1 splits them into contiguous
+  batches run at the same time (measured: benchmarks/bench_train.py, docs/engine.md §5.5).
 * **Derivatives**: velocity and acceleration by least-squares FIR differentiators exact to
   0.05 % up to 0.4 of the sensor rate (the engine's central differences lose 1 dB there).
 
@@ -39,6 +41,8 @@ vertical load between the two points.
 
 from __future__ import annotations
 
+import weakref
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
@@ -430,6 +434,21 @@ class _PolePoint:
         return out
 
 
+def _run_batch(points: list, force: np.ndarray, pos: np.ndarray) -> list[np.ndarray]:
+    return [p.run(force, pos) for p in points]
+
+
+def _split(points: list, threads: int) -> tuple[list[list], ThreadPoolExecutor | None]:
+    """The points in ``threads`` contiguous batches of near-equal size (each point is
+    independent, so the results do not depend on the split), and a pool for all but the first
+    (None for one thread or one batch)."""
+    n = min(threads, max(1, len(points)))
+    cuts = [round(i * len(points) / n) for i in range(n + 1)]
+    batches = [points[a:b] for a, b in zip(cuts[:-1], cuts[1:], strict=True)]
+    pool = ThreadPoolExecutor(n - 1, thread_name_prefix="rollnoise-sensors") if n > 1 else None
+    return batches, pool
+
+
 class TracksideStage:
     """The fixed-sensor output stage of a Simulator (module docstring).
 
@@ -437,7 +456,9 @@ class TracksideStage:
     order): forces [N] and wheelset positions [m], (n_wheelsets, n). It returns a dict
     ``name -> Chunk`` of what each sensor completed, at the stage rate ``fs_hz`` = engine rate
     / decimation, stamped with the sample index on that rate (sample i at t = i / fs_hz). Before
-    the run the forces were the preloads ``p0`` (the engine's static start)."""
+    the run the forces were the preloads ``p0`` (the engine's static start). ``threads``: the
+    sensor points run on this many threads (the kernels release the GIL); the results are the
+    same bit for bit for any number."""
 
     def __init__(
         self,
@@ -451,6 +472,7 @@ class TracksideStage:
         progress=None,
         use_cache: bool = True,
         form: str | None = None,
+        threads: int = 1,
     ):
         self.sensors = tuple(sensors)
         self.form = DEFAULT_FORM if form is None else form
@@ -495,6 +517,11 @@ class TracksideStage:
             self.points.append(pts)
             if errors:
                 self.fit_error[s.name] = tuple(errors)
+        self._batches, self._pool = _split(
+            [p for pts in self.points for p in pts], validate.integer("threads", threads, 1, 64)
+        )
+        if self._pool is not None:
+            weakref.finalize(self, self._pool.shutdown, wait=False)
         p0 = np.asarray(p0, float)
         self.n_w = p0.size
         import scipy.signal
@@ -527,6 +554,15 @@ class TracksideStage:
         """How many stage samples the returned chunks trail the engine (filter delays)."""
         dec = 0 if self._decim is None else -(-self._decim.delay // self.decimation)
         return dec + kernels.GROUP + (DERIV_TAPS - 1) // 2
+
+    def _run_points(self, force: np.ndarray, pos: np.ndarray) -> list[np.ndarray]:
+        """Every point's completed values, in order; the batches after the first on the pool's
+        threads (the kernels release the GIL), the first on this one."""
+        futures = [self._pool.submit(_run_batch, b, force, pos) for b in self._batches[1:]]
+        out = _run_batch(self._batches[0], force, pos)
+        for f in futures:
+            out.extend(f.result())
+        return out
 
     def push(self, index: int, force: np.ndarray, position: np.ndarray) -> dict[str, Chunk]:
         if index != self._engine_next:
@@ -568,8 +604,10 @@ class TracksideStage:
         first_stage = self._stage_next
         self._stage_next += n_group
         delay = (DERIV_TAPS - 1) // 2
+        flat = self._run_points(f_run, x_run)
         for k, (s, pts) in enumerate(zip(self.sensors, self.points, strict=True)):
-            values = np.array([p.run(f_run, x_run) for p in pts])  # (points, n)
+            values = np.array(flat[: len(pts)])  # (points, n)
+            flat = flat[len(pts) :]
             disp = values[:1]
             vel = self._deriv[k][0].push(disp)[0]  # for stage samples first_stage - delay ...
             acc = self._deriv[k][1].push(disp)[0]

@@ -56,6 +56,7 @@ PARAMS = [
     Param.of("seed"),
     Param.of("fs_hz", "of the stream"),
     Param.of("chunk_size", "per published chunk"),
+    Param.of("threads", "the trackside sensors' points split between them"),
     Param(
         "pacing",
         "realtime",
@@ -225,7 +226,7 @@ class SimulatorRun:
             self.values["train"] = self.base.train.name if self.base.train is not None else "wheelset"
         t = time.monotonic()
         scenario = scenario_from(self.values, self.base)
-        sim_kwargs = {"scenario": scenario, "fs_hz": self.fs, "seed": p["seed"]}
+        sim_kwargs = {"scenario": scenario, "fs_hz": self.fs, "seed": p["seed"], "threads": p["threads"]}
         position = None
         if p["microphone"]:
             position = MicrophonePosition(

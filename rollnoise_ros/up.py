@@ -84,7 +84,7 @@ def add_parser(sub) -> None:
         help="YAML scenario file (train, trackside sensors, measurements) instead of --case and --train",
     )
     options.add_arguments(
-        sp, ["seed", "duration_s", "fs_hz", "chunk_size"], aliases={"duration_s": ["--duration"]}
+        sp, ["seed", "duration_s", "fs_hz", "chunk_size", "threads"], aliases={"duration_s": ["--duration"]}
     )
     sp.add_argument(
         "--out", default=None, help="bag directory to create (default bags/rollnoise_<UTC date_time>)"
@@ -163,7 +163,7 @@ def add_parser(sub) -> None:
 # ---------------------------------------------------------------------------------- checks
 def check_args(a) -> None:
     """Validate everything before any process starts (ValueError with one line)."""
-    for name in ("chunk_size", "fs_hz", "seed", "duration_s", "speed_kmh", "pad_stiffness_npm"):
+    for name in ("chunk_size", "fs_hz", "seed", "duration_s", "speed_kmh", "pad_stiffness_npm", "threads"):
         options.check(name, getattr(a, name))
     for name in ("case", "train", "roughness_offset_db"):
         if getattr(a, name) is not None:  # None: not given (the case's, or the scenario file's)
@@ -450,6 +450,7 @@ def cmd_up(a) -> int:
             "seed": a.seed,
             "fs_hz": _f(a.fs_hz),
             "chunk_size": a.chunk_size,
+            "threads": a.threads,
             "pacing": a.pacing,
             "rate_factor": _f(a.rate_factor),
             "duration_s": _f(a.duration_s),

@@ -1,6 +1,8 @@
 """Fixed trackside sensors, wheel-load channel and axle box against independent references
 (docs/engine.md §5)."""
 
+import threading
+
 import numpy as np
 import pytest
 from td_helpers import SMOOTH, W0
@@ -301,15 +303,17 @@ def test_pole_form_matches_the_table_for_a_coach(case):
     _check_against_table(case, PASSING)
 
 
-def _stage_alone(form: str):
+def _stage_alone(form: str, sensors=PASSING[2:], threads=1):
     s = from_parameters("stiff-300", speed_kmh=200.0)
     p0 = np.full(4, 65e3)
-    return trackside.TracksideStage(s.track, PASSING[2:], 25600.0, 2, 0.06, 30.0, p0, form=form), p0
+    st = trackside.TracksideStage(s.track, sensors, 25600.0, 2, 0.06, 30.0, p0, form=form, threads=threads)
+    return st, p0
 
 
-def _drive(st, p0, chunks, n=24000, seed=0):
+def _drive(st, p0, chunks, n=24000, seed=0, sensor="wild"):
     """Forces (preload + noise) and positions of 4 wheels at 200 km/h past the crib, pushed in
-    chunks of the given sizes (cycled); the stream's Chunks concatenated."""
+    chunks of the given sizes (cycled); the Chunks of ``sensor`` concatenated (None: a dict of
+    every sensor's)."""
     rng = np.random.default_rng(seed)
     force = p0[:, None] + 2e3 * rng.standard_normal((4, n))
     x = 33.0 - 31.0 + 200 / 3.6 / 25600.0 * np.arange(n)
@@ -317,9 +321,13 @@ def _drive(st, p0, chunks, n=24000, seed=0):
     got, i, k = [], 0, 0
     while i < n:
         m = min(chunks[k % len(chunks)], n - i)
-        got += [c for c in st.push(i, force[:, i : i + m], pos[:, i : i + m]).values() if c.n_samples]
+        got.append(st.push(i, force[:, i : i + m], pos[:, i : i + m]))
         i, k = i + m, k + 1
-    return Chunk.concatenate(got)
+    every = {
+        name: Chunk.concatenate([g[name] for g in got if name in g and g[name].n_samples])
+        for name in {name for g in got for name in g}
+    }
+    return every if sensor is None else every[sensor]
 
 
 @pytest.mark.kernels  # make test also runs it bounds-checked
@@ -336,6 +344,23 @@ def test_pole_form_gives_the_same_bits_whatever_the_chunking():
         assert np.array_equal(whole.data, cut.data), form
         out[form] = whole["wheel_load"]
     assert np.abs(out["poles"] - out["table"]).max() < 0.005 * 65e3
+
+
+def test_threads_give_the_same_bits():
+    """The five points of a midspan, a sleeper and a WILD crib on 1, 2 and 3 threads, pushed in
+    uneven chunks: the same samples bit for bit; a thread count below 1 is refused."""
+    runs = []
+    for n in (1, 2, 3):
+        st, p0 = _stage_alone("poles", PASSING, n)
+        runs.append(_drive(st, p0, [1000, 37, 4096], sensor=None))
+        if n == 3:  # the batches ran on the pool's two threads
+            assert len({t.name for t in threading.enumerate() if t.name.startswith("rollnoise-sensors")}) >= 2
+    assert np.abs(runs[0]["wild"]["wheel_load"]).max() > 4e4
+    for other in runs[1:]:
+        for name, c in runs[0].items():
+            assert other[name].names == c.names and np.array_equal(other[name].data, c.data), name
+    with pytest.raises(ValueError, match=r"^threads = 0: must be an integer in \[1, 64\]$"):
+        _stage_alone("poles", PASSING, 0)
 
 
 def test_pole_form_reports_its_fit_error():
