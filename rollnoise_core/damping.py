@@ -17,9 +17,13 @@ Models
     A generalised Maxwell body (a static spring in parallel with Maxwell spring-dashpot
     arms, relaxation frequencies three per decade from a decade below to a decade above a
     stated band) fitted by non-negative least squares to ``1 + i eta`` over that band, so that
-    it is causal and passive by construction (every arm has a non-negative stiffness). The
-    static spring is held at >= ``STATIC_FLOOR`` of the nominal stiffness [estimate]; without that
-    floor the fit for eta >= 0.25 relaxes to zero static stiffness. By the Kramers-Kronig
+    it is causal and passive by construction (every arm has a non-negative stiffness). With
+    ``static="nominal"`` (the rail and the ballast) the static spring is the nominal
+    stiffness, ``psi(0) = 1``, and the arms add to it; with ``static="band"`` (a pad given
+    by one stiffness, the paper's) the nominal stiffness is the band's and the static spring
+    is held at >= ``STATIC_FLOOR`` of it [estimate] (without that floor the fit for
+    eta >= 0.25 relaxes to zero static stiffness). :func:`datasheet_stiffness` is the pad of a
+    datasheet: its static value at DC, its dynamic value at the test frequency. By the Kramers-Kronig
     relations a constant loss factor cannot come with a constant real stiffness: the fit
     trades the two off, and for large loss factors (pads 0.25, ballast 1.0) the real stiffness
     varies across the band. :func:`deviation` reports by how much (docs/physics.md §3.3-§3.4).
@@ -36,6 +40,7 @@ from . import validate
 
 MODELS = ("hysteretic", "viscous", "causal")
 STATIC_FLOOR = 0.5
+STATICS = ("nominal", "band")  # what the nominal stiffness of an element is (module docstring)
 
 
 @dataclass(frozen=True)
@@ -52,19 +57,47 @@ class Damping:
 
 
 @lru_cache(maxsize=64)
-def _maxwell_fit(eta: float, f_lo: float, f_hi: float) -> tuple[np.ndarray, np.ndarray]:
-    """Arm stiffnesses (first entry: the static spring) and relaxation frequencies [Hz]."""
+def _maxwell_fit(eta: float, f_lo: float, f_hi: float, static: str = "band") -> tuple[np.ndarray, np.ndarray]:
+    """Arm stiffnesses (first entry: the static spring) and relaxation frequencies [Hz] of the
+    fit to ``1 + i eta`` over [f_lo, f_hi]: the static spring 1 (``static="nominal"``) or
+    fitted and >= STATIC_FLOOR (``"band"``)."""
     from scipy.optimize import nnls  # lazy: keeps the simulator's start-up short
 
+    f_relax, f, cols = _grid(f_lo, f_hi)
+    a = np.concatenate([cols.real, cols.imag / eta], axis=0)
+    w0 = 1.0 if static == "nominal" else STATIC_FLOOR
+    b = np.ones(2 * f.size) - w0 * a[:, 0]
+    if static == "nominal":
+        weights = np.concatenate([[1.0], nnls(a[:, 1:], b)[0]])
+    else:
+        weights, _ = nnls(a, b)
+        weights[0] += STATIC_FLOOR
+    return weights, f_relax
+
+
+def _grid(f_lo: float, f_hi: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Relaxation frequencies (three per decade, from a decade below f_lo to a decade above
+    f_hi), 200 fit frequencies over [f_lo, f_hi] and the arms' columns there."""
     n_dec = np.log10(f_hi / f_lo) + 2.0
     f_relax = np.logspace(np.log10(f_lo) - 1.0, np.log10(f_hi) + 1.0, int(round(3 * n_dec)) + 1)
     f = np.logspace(np.log10(f_lo), np.log10(f_hi), 200)
-    cols = _arms(f, f_relax)
-    a = np.concatenate([cols.real, cols.imag / eta], axis=0)
-    b = np.ones(2 * f.size) - STATIC_FLOOR * a[:, 0]
-    weights, _ = nnls(a, b)
-    weights[0] += STATIC_FLOOR
-    return weights, f_relax
+    return f_relax, f, _arms(f, f_relax)
+
+
+@lru_cache(maxsize=64)
+def _datasheet_fit(ratio: float, eta: float, f_test: float, f_hi: float) -> tuple[np.ndarray, np.ndarray]:
+    """Arm weights (relative to the static spring, 1) and relaxation frequencies of
+    :func:`datasheet_stiffness`: non-negative least squares to ``ratio (1 + i eta)`` over
+    [f_test, f_hi], with the real part at f_test weighted 100 times, then scaled so that it
+    is ``ratio`` exactly."""
+    from scipy.optimize import nnls
+
+    f_relax, f, cols = _grid(f_test, f_hi)
+    at_test = _arms(np.array([f_test]), f_relax)[0, 1:].real
+    a = np.concatenate([cols.real[:, 1:], cols.imag[:, 1:] / eta, 100.0 * at_test[None]])
+    b = np.concatenate([np.full(f.size, ratio - 1.0), np.full(f.size, ratio), [100.0 * (ratio - 1.0)]])
+    w, _ = nnls(a, b)
+    return w * (ratio - 1.0) / (at_test @ w), f_relax
 
 
 def _arms(f: np.ndarray, f_relax: np.ndarray) -> np.ndarray:
@@ -74,11 +107,18 @@ def _arms(f: np.ndarray, f_relax: np.ndarray) -> np.ndarray:
 
 
 def modulus_factor(
-    eta: float, freqs_hz, damping: Damping, f_ref_hz: float, band_hz: tuple[float, float]
+    eta: float,
+    freqs_hz,
+    damping: Damping,
+    f_ref_hz: float,
+    band_hz: tuple[float, float],
+    static: str = "band",
 ) -> np.ndarray:
     """Complex stiffness factor ``psi(f)`` for loss factor ``eta``.
 
-    ``f_ref_hz`` is used by the viscous model, ``band_hz`` by the causal fit.
+    ``f_ref_hz`` is used by the viscous model, ``band_hz`` and ``static`` (STATICS: is the
+    nominal stiffness the static one, ``psi(0) = 1``, or the band's) by the causal fit; the
+    hysteretic and viscous factors have ``Re psi = 1`` at every frequency.
     Frequencies must be >= 0; ``psi(0)`` is real (static stiffness) for causal models.
     """
     f = np.abs(np.asarray(freqs_hz, dtype=float))
@@ -88,8 +128,35 @@ def modulus_factor(
         return np.full(f.shape, 1.0 + 1j * eta)
     if damping.model == "viscous":
         return 1.0 + 1j * eta * f / f_ref_hz
-    weights, f_relax = _maxwell_fit(float(eta), float(band_hz[0]), float(band_hz[1]))
+    weights, f_relax = _maxwell_fit(float(eta), float(band_hz[0]), float(band_hz[1]), static)
     return (_arms(f.ravel(), f_relax) @ weights).reshape(f.shape)
+
+
+def datasheet_stiffness(
+    static_npm: float,
+    dynamic_npm: float,
+    test_hz: float,
+    eta: float,
+    freqs_hz,
+    damping: Damping,
+    f_ref_hz: float,
+    band_hi_hz: float,
+) -> np.ndarray:
+    """Complex stiffness [N/m] of an element given as a datasheet gives it: ``static_npm`` at
+    DC, ``dynamic_npm`` (> static_npm) at ``test_hz``, loss factor ``eta``.
+
+    Causal model: the static spring ``static_npm`` in parallel with Maxwell arms fitted to
+    ``dynamic_npm (1 + i eta)`` over [test_hz, band_hi_hz], exact in its real part at test_hz
+    (:func:`_datasheet_fit`); passive and causal as every Maxwell body. By Kramers-Kronig a
+    loss factor held over the band makes the pad stiffen above test_hz (docs/physics.md
+    §3.5 gives by how much). Hysteretic and viscous models (not causal, or with a loss growing
+    with f) keep ``dynamic_npm`` at every frequency."""
+    f = np.abs(np.asarray(freqs_hz, dtype=float))
+    if damping.model != "causal" or eta == 0.0:
+        return dynamic_npm * modulus_factor(eta, f, damping, f_ref_hz, (test_hz, band_hi_hz))
+    w, f_relax = _datasheet_fit(dynamic_npm / static_npm, float(eta), float(test_hz), float(band_hi_hz))
+    psi = 1.0 + _arms(f.ravel(), f_relax)[:, 1:] @ w
+    return static_npm * psi.reshape(f.shape)
 
 
 def deviation(
@@ -99,13 +166,14 @@ def deviation(
     band_hz: tuple[float, float],
     f_lo: float = 50.0,
     f_hi: float = 5000.0,
+    static: str = "band",
 ) -> dict:
     """How far ``psi`` departs from the constant loss factor ``1 + i eta`` over [f_lo, f_hi].
 
     Returns the ranges of ``Re psi`` and of ``Im psi / Re psi / eta``.
     """
     f = np.logspace(np.log10(f_lo), np.log10(f_hi), 400)
-    psi = modulus_factor(eta, f, damping, f_ref_hz, band_hz)
+    psi = modulus_factor(eta, f, damping, f_ref_hz, band_hz, static)
     ratio = psi.imag / psi.real / eta
     return {
         "real_min": float(psi.real.min()),

@@ -23,6 +23,7 @@ import csv
 from dataclasses import dataclass
 from functools import lru_cache
 from importlib import resources
+from pathlib import Path
 
 import numpy as np
 import scipy.fft
@@ -142,6 +143,56 @@ def iso3095_limit(extended: bool = False) -> RoughnessSpectrum:
         lv = np.concatenate([np.full(low.size, lv[0]), lv, lv[-1] - 0.6 * np.arange(1, high.size + 1)])
         nu = np.concatenate([low, nu, high])
     return RoughnessSpectrum(tuple(nu), tuple(lv), "ISO 3095 limit" + (" (extended)" if extended else ""))
+
+
+#: wheel roughness presets: name -> column of data/cnossos_wheel_roughness.csv (None: smooth)
+WHEEL_ROUGHNESS = {
+    "tread-braked-cast-iron": "tread_cast_iron",
+    "tread-braked-composite": "tread_composite",
+    "disc-braked": "disc",
+    "smooth": None,
+}
+
+
+def wheel_roughness(name: str) -> RoughnessSpectrum | None:
+    """The CNOSSOS-EU wheel roughness of a brake type (WHEEL_ROUGHNESS; Commission Directive
+    (EU) 2015/996, Appendix G, Table G-1: docs/physics.md §6.1), 2 m ... 0.8 mm; None for
+    ``smooth``."""
+    if name not in WHEEL_ROUGHNESS:
+        raise ValueError(f"wheel_roughness = {name!r}: must be one of {', '.join(WHEEL_ROUGHNESS)}")
+    column = WHEEL_ROUGHNESS[name]
+    if column is None:
+        return None
+    with resources.files(__package__).joinpath("data/cnossos_wheel_roughness.csv").open() as fh:
+        rows = list(csv.DictReader(line for line in fh if not line.startswith("#")))
+    nu = exact_wavenumbers([float(r["wavelength_mm"]) * 1e-3 for r in rows])
+    order = np.argsort(nu)
+    lv = np.array([float(r[column]) for r in rows])[order]
+    return RoughnessSpectrum(tuple(nu[order]), tuple(lv), name)
+
+
+def read_levels_csv(path, label: str = "csv") -> RoughnessSpectrum:
+    """A roughness spectrum from a CSV file of two columns, ``wavelength_m`` and ``level_db``
+    (1/3-octave bands, dB re 1 um; ``#`` starts a comment line): one-line ValueError naming
+    ``label`` for a file that cannot be read or holds no such spectrum."""
+    try:
+        with open(path, newline="") as fh:
+            rows = list(csv.DictReader(line for line in fh if not line.lstrip().startswith("#")))
+        lam = [float(r["wavelength_m"]) for r in rows]
+        lv = [float(r["level_db"]) for r in rows]
+    except OSError as e:
+        raise ValueError(f"{label} = {str(path)!r}: cannot be read ({e.strerror or e})") from None
+    except (KeyError, TypeError, ValueError):
+        raise ValueError(
+            f"{label} = {str(path)!r}: must have the columns wavelength_m, level_db with numbers"
+        ) from None
+    if len(lam) < 2 or min(lam) <= 0:
+        raise ValueError(f"{label} = {str(path)!r}: needs at least 2 bands of wavelength_m > 0")
+    nu = exact_wavenumbers(lam)
+    order = np.argsort(nu)
+    if np.any(np.diff(nu[order]) == 0):
+        raise ValueError(f"{label} = {str(path)!r}: two rows fall in one 1/3-octave band")
+    return RoughnessSpectrum(tuple(nu[order]), tuple(np.asarray(lv)[order]), Path(path).name)
 
 
 def combine(a: RoughnessSpectrum, b: RoughnessSpectrum) -> RoughnessSpectrum:

@@ -255,7 +255,15 @@ def from_parameters(
         changes["speed_mps"] = options.check("speed_kmh", speed_kmh) / 3.6
     if pad_stiffness_npm is not None:
         options.check("pad_stiffness_npm", pad_stiffness_npm, "pad stiffness_npm")
-        changes["track"] = s.track.replace(pad=replace(s.track.pad, stiffness_npm=pad_stiffness_npm))
+        pad = s.track.pad  # a datasheet pad keeps its static / dynamic ratio
+        static = (
+            None
+            if pad.static_stiffness_npm is None
+            else pad.static_stiffness_npm * pad_stiffness_npm / pad.stiffness_npm
+        )
+        changes["track"] = s.track.replace(
+            pad=replace(pad, stiffness_npm=pad_stiffness_npm, static_stiffness_npm=static)
+        )
     if roughness_offset_db is not None:
         changes["roughness_offset_db"] = roughness_offset_db
     return s.replace(**changes) if changes else s

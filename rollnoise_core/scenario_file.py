@@ -35,7 +35,7 @@ from __future__ import annotations
 import dataclasses
 from pathlib import Path
 
-from . import options, validate, yamlio
+from . import options, scenario_track, validate, yamlio
 from . import train as train_mod
 from .defects import DEFECT_CLASSES
 from .scenario import Scenario, from_parameters
@@ -45,8 +45,9 @@ from .sensors import Measurement, TracksideSensor
 TOP_KEYS = (
     *options.SCENARIO_KEYS,
     *("name", "train", "sensors", "measurements", "defects", "coupling_reach_m", "wheels"),
+    *("track", "wheel", "wheel_roughness"),
 )
-WHEELSET_KEYS = ("offset_m", "preload_n")
+WHEELSET_KEYS = ("offset_m", "preload_n", "wheel")
 SENSOR_KEYS = ("name", "x_m", "shear_gauges_m")
 MEASUREMENT_KEYS = ("name", "channel", "fs_hz", "noise_density", "full_scale", "bits", "seed")
 
@@ -73,7 +74,7 @@ def _list(where: str, data) -> list:
 def load(path) -> Scenario:
     """The Scenario a file describes (module docstring)."""
     p = Path(path)
-    return parse(read_mapping(p), str(p), default_name=p.stem)
+    return parse(read_mapping(p), str(p), default_name=p.stem, directory=p.parent)
 
 
 def read_mapping(path) -> dict:
@@ -83,8 +84,9 @@ def read_mapping(path) -> dict:
     return yamlio.load_yaml(path, "scenario file", ScenarioFileError)
 
 
-def parse(data, source: str = "scenario", default_name: str = "custom") -> Scenario:
-    """The Scenario of an already loaded mapping (``source`` names it in errors)."""
+def parse(data, source: str = "scenario", default_name: str = "custom", directory=".") -> Scenario:
+    """The Scenario of an already loaded mapping (``source`` names it in errors; files it
+    names, such as a wheel roughness CSV, are relative to ``directory``)."""
     top = _keys(source, data, TOP_KEYS)
     try:
         for key in options.SCENARIO_KEYS:  # the same one-line errors as every other surface
@@ -96,6 +98,7 @@ def parse(data, source: str = "scenario", default_name: str = "custom") -> Scena
         changes = {"name": top.get("name", default_name)}
         if not isinstance(changes["name"], str):
             raise ScenarioFileError(f"{source}: name = {changes['name']!r}: must be a string")
+        s = _track_and_wheel(top, source, s, Path(directory))
         if "preload_n" in top:
             changes["preload_n"] = top["preload_n"]
         for key in ("coupling_reach_m", "wheels"):  # engine settings (Scenario docstring)
@@ -122,6 +125,22 @@ def parse(data, source: str = "scenario", default_name: str = "custom") -> Scena
         raise
     except (ValueError, TypeError) as e:
         raise ScenarioFileError(f"{source}: {e}") from None
+
+
+def _track_and_wheel(top: dict, source: str, s: Scenario, directory: Path) -> Scenario:
+    """The scenario with the file's track, wheel and wheel roughness (scenario_track.py)."""
+    changes = {}
+    if "track" in top:
+        if "pad_stiffness_npm" in top and isinstance(top["track"], dict) and "pad" in top["track"]:
+            raise ScenarioFileError(f"{source}: pad_stiffness_npm and track.pad: give one of them")
+        changes["track"] = scenario_track.track_from("track", top["track"], s.track)
+    if "wheel" in top:
+        changes["wheel"] = scenario_track.wheel_from("wheel", top["wheel"], s.wheel)
+    if "wheel_roughness" in top:
+        changes["wheel_roughness"] = scenario_track.wheel_roughness_from(
+            "wheel_roughness", top["wheel_roughness"], directory
+        )
+    return s.replace(**changes) if changes else s
 
 
 def _defect(where: str, x):
@@ -158,5 +177,8 @@ def _train(where: str, value, preload_n: float | None, s: Scenario):
     wheelsets = []
     for i, w in enumerate(_list(where, value)):
         d = _keys(f"{where}[{i}]", w, WHEELSET_KEYS)
-        wheelsets.append(train_mod.Wheelset(d.get("offset_m", 0.0), s.wheel, d.get("preload_n", preload_n)))
+        w = s.wheel
+        if "wheel" in d:
+            w = scenario_track.wheel_from(f"train[{i}].wheel", d["wheel"], s.wheel)
+        wheelsets.append(train_mod.Wheelset(d.get("offset_m", 0.0), w, d.get("preload_n", preload_n)))
     return train_mod.Train(tuple(wheelsets), name="custom")

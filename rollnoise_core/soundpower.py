@@ -37,7 +37,6 @@ import numpy as np
 
 from . import decay, freqdomain, spectra, track, validate, wheel
 from ._moved import moved
-from .damping import modulus_factor
 from .radiation import Radiators
 from .scenario import Scenario
 
@@ -234,17 +233,8 @@ def _band_mean(centres, fn, points_per_band: int = 32) -> np.ndarray:
 
 
 def sleeper_transmissibility(track_: track.Track, freqs_hz) -> np.ndarray:
-    """``T_s = u_sleeper / u_rail = K_p / (K_p + K_b - M_s w^2)`` at a support, with the complex
-    pad and ballast stiffnesses of the track model (same damping model)."""
-    f = validate.frequencies("freqs_hz", freqs_hz)
-    p, b = track_.pad, track_.ballast
-    kp = p.stiffness_npm * modulus_factor(
-        p.loss_factor, f, track_.damping, p.f_ref_hz, track.PAD_DAMPING_BAND_HZ
-    )
-    kb = b.stiffness_npm * modulus_factor(
-        b.loss_factor, f, track_.damping, b.f_ref_hz, track.BALLAST_DAMPING_BAND_HZ
-    )
-    return kp / (kp + kb - track_.sleeper.mass_kg * (TWO_PI * f) ** 2)
+    """``T_s = u_sleeper / u_rail`` at a support (track.sleeper_transmissibility), checked."""
+    return track.sleeper_transmissibility(track_, validate.frequencies("freqs_hz", freqs_hz))
 
 
 def support_sum(

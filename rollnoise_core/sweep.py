@@ -252,7 +252,7 @@ def _parse(data: dict, source: str, base_dir: Path, default_name: str) -> Sweep:
     sampling = validate.choice("sampling", data.get("sampling", "grid"), SAMPLINGS)
     options = _options(data, source)
     params = _parameters(data.get("parameters", {}), sampling, source)
-    _check_ends(base, params, source)
+    _check_ends(base, params, source, base_dir)
     points = _points(data, sampling, params, source)
     seeds, per_run = _seeds(data.get("seeds", [0]), source)
     n = len(points) * (1 if per_run else len(seeds))
@@ -270,7 +270,7 @@ def _parse(data: dict, source: str, base_dir: Path, default_name: str) -> Sweep:
         scenario_data.setdefault("name", f"{base_name}-{i:06d}")
         where = f"{source}: run-{i:06d} (" + ", ".join(f"{k} = {v!r}" for k, v in values) + ")"
         try:
-            s, err = scenario_file.parse(scenario_data, where), None
+            s, err = scenario_file.parse(scenario_data, where, directory=base_dir), None
         except scenario_file.ScenarioFileError as e:
             s, err = None, str(e)
         runs.append(RunSpec(i, int(seed), values, s, scenario_data, err))
@@ -382,16 +382,16 @@ def _parameter(key: str, kind: str, spec: dict, sampling: str, where: str) -> Pa
     return Parameter(key, kind, mean=mean, std=std)
 
 
-def _check_ends(base: dict, params, source: str):
+def _check_ends(base: dict, params, source: str, base_dir: Path):
     """Every value a parameter takes at its ends, alone in the base scenario, must be accepted."""
     try:
-        scenario_file.parse(copy.deepcopy(base), f"{source}: base")
+        scenario_file.parse(copy.deepcopy(base), f"{source}: base", directory=base_dir)
         for p in params:
             ends = list(p.values) if p.kind == "values" else [p.low, p.high] if p.kind == "range" else []
             for v in ends:
                 d = copy.deepcopy(base)
                 _set(d, p.key, _plain(v), source)
-                scenario_file.parse(d, f"{source}: parameters.{p.key} = {_plain(v)!r}")
+                scenario_file.parse(d, f"{source}: parameters.{p.key} = {_plain(v)!r}", directory=base_dir)
     except scenario_file.ScenarioFileError as e:
         raise SweepFileError(str(e)) from None
 

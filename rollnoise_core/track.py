@@ -29,7 +29,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from . import validate
-from .damping import Damping, modulus_factor
+from .damping import Damping, datasheet_stiffness, modulus_factor
 
 TWO_PI = 2.0 * np.pi
 
@@ -82,6 +82,26 @@ def uic60() -> Rail:
     return Rail()
 
 
+#: Vee-profile sections of EN 13674-1 (docs/physics.md §2.1): area [m^2] and second moment of
+#: area for vertical bending [m^4]; the steel, kappa and eta_r as for 60E1.
+RAIL_SECTIONS = {
+    "60E1": (76.70e-4, 3038.3e-8),
+    "54E1": (69.77e-4, 2337.9e-8),
+    "49E1": (62.92e-4, 1816.0e-8),
+}
+RAIL_ALIASES = {"UIC60": "60E1", "UIC54": "54E1", "S49": "49E1"}
+
+
+def rail_section(name: str) -> Rail:
+    """The rail of section ``name`` (RAIL_SECTIONS, or an alias: UIC60, UIC54, S49)."""
+    key = RAIL_ALIASES.get(name, name)
+    if key not in RAIL_SECTIONS:
+        allowed = ", ".join([*RAIL_SECTIONS, *RAIL_ALIASES])
+        raise ValueError(f"rail section = {name!r}: must be one of {allowed}")
+    area, inertia = RAIL_SECTIONS[key]
+    return Rail(area_m2=area, inertia_m4=inertia, name=key)
+
+
 class _Spring:
     """Shared checks of the resilient elements (stiffness [N/m], loss factor, reference
     frequency of the viscous damping model [Hz])."""
@@ -98,12 +118,51 @@ class _Spring:
 
 @dataclass(frozen=True)
 class Pad(_Spring):
-    """Rail pad: stiffness per rail seat [N/m] and loss factor [-]."""
+    """Rail pad: stiffness per rail seat [N/m] and loss factor [-].
+
+    Given by one stiffness (``static_stiffness_npm`` None, the paper's pads), ``stiffness_npm``
+    is the stiffness in the pad's band; given as a datasheet gives it, ``static_stiffness_npm``
+    is the static stiffness (the value at DC) and ``stiffness_npm`` the dynamic stiffness at
+    ``test_frequency_hz`` (EN 13146-9's low-frequency test), greater than the static one, as
+    a pad that damps must stiffen with frequency (damping.datasheet_stiffness)."""
 
     stiffness_npm: float
     loss_factor: float = 0.25
     f_ref_hz: float = 500.0
+    static_stiffness_npm: float | None = None
+    test_frequency_hz: float = 20.0
     label = "pad"
+
+    def __post_init__(self):
+        super().__post_init__()
+        validate.in_range("pad test_frequency_hz", self.test_frequency_hz, 0.1, 1000.0, "Hz")
+        if self.static_stiffness_npm is not None:
+            ks = validate.in_range(
+                "pad static_stiffness_npm", self.static_stiffness_npm, *self.stiffness_range_npm, "N/m"
+            )
+            if not ks < self.stiffness_npm or self.loss_factor <= 0.0:
+                raise ValueError(
+                    f"pad static_stiffness_npm = {ks:g}: must be below the dynamic stiffness "
+                    f"{self.stiffness_npm:g} N/m, with loss_factor > 0 (a causal pad that damps "
+                    "stiffens with frequency)"
+                )
+
+    def stiffness(self, freqs_hz, damping: Damping) -> np.ndarray:
+        """Complex stiffness K_p(f) [N/m] (class docstring, docs/physics.md §3.5)."""
+        if self.static_stiffness_npm is None:
+            return self.stiffness_npm * modulus_factor(
+                self.loss_factor, freqs_hz, damping, self.f_ref_hz, PAD_DAMPING_BAND_HZ
+            )
+        return datasheet_stiffness(
+            self.static_stiffness_npm,
+            self.stiffness_npm,
+            self.test_frequency_hz,
+            self.loss_factor,
+            freqs_hz,
+            damping,
+            self.f_ref_hz,
+            PAD_DAMPING_BAND_HZ[1],
+        )
 
 
 @dataclass(frozen=True)
@@ -126,10 +185,21 @@ class Ballast(_Spring):
     label = "ballast"
     max_loss = 3.0
 
+    def stiffness(self, freqs_hz, damping: Damping) -> np.ndarray:
+        """Complex stiffness K_b(f) [N/m]: ``stiffness_npm`` is the static value (psi(0) = 1)."""
+        return self.stiffness_npm * modulus_factor(
+            self.loss_factor, freqs_hz, damping, self.f_ref_hz, BALLAST_DAMPING_BAND_HZ, "nominal"
+        )
+
+
+FORMS = ("ballasted", "slab")  # track forms (Track.form)
+
 
 @dataclass(frozen=True)
 class Track:
-    """Rail on periodic supports spaced ``spacing_m`` [m]."""
+    """Rail on periodic supports spaced ``spacing_m`` [m]: ``form="ballasted"`` (pad, half
+    sleeper, ballast in series) or ``"slab"`` (the fastening's pad on a rigid slab: the sleeper
+    and the ballast take no part)."""
 
     rail: Rail = field(default_factory=uic60)
     pad: Pad = field(default_factory=lambda: Pad(100e6))
@@ -137,9 +207,11 @@ class Track:
     ballast: Ballast = field(default_factory=Ballast)
     spacing_m: float = 0.6
     damping: Damping = field(default_factory=Damping)
+    form: str = "ballasted"
 
     def __post_init__(self):
         validate.in_range("track spacing_m", self.spacing_m, 0.1, 2.0, "m")
+        validate.choice("track form", self.form, FORMS)
 
     def replace(self, **changes) -> Track:
         """A copy with the given fields changed (checked like a new one)."""
@@ -151,23 +223,31 @@ class Track:
 
 
 def rail_moduli(track: Track, f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Complex E(f), G(f) of the rail [Pa]."""
+    """Complex E(f), G(f) of the rail [Pa]; the nominal moduli are the static ones
+    (psi(0) = 1 in every damping model: docs/physics.md §3.3)."""
     r = track.rail
-    psi = modulus_factor(r.loss_factor, f, track.damping, r.f_ref_hz, RAIL_DAMPING_BAND_HZ)
+    psi = modulus_factor(r.loss_factor, f, track.damping, r.f_ref_hz, RAIL_DAMPING_BAND_HZ, "nominal")
     return r.young_pa * psi, r.shear_pa * psi
 
 
-def support_stiffness(track: Track, freqs_hz) -> np.ndarray:
-    """Dynamic stiffness of one support seen by the rail [N/m]:
-    ``K_s = K_p (K_b - M_s w^2) / (K_p + K_b - M_s w^2)`` (docs/physics.md §2.3)."""
+def sleeper_transmissibility(track: Track, freqs_hz) -> np.ndarray:
+    """``T_s = u_sleeper / u_rail = K_p / (K_p + K_b - M_s w^2)`` at a support (0 on a slab)."""
     f = np.asarray(freqs_hz, dtype=float)
-    p, b = track.pad, track.ballast
-    kp = p.stiffness_npm * modulus_factor(p.loss_factor, f, track.damping, p.f_ref_hz, PAD_DAMPING_BAND_HZ)
-    kb = b.stiffness_npm * modulus_factor(
-        b.loss_factor, f, track.damping, b.f_ref_hz, BALLAST_DAMPING_BAND_HZ
-    )
-    ms_w2 = track.sleeper.mass_kg * (TWO_PI * f) ** 2
-    return kp * (kb - ms_w2) / (kp + kb - ms_w2)
+    if track.form == "slab":
+        return np.zeros(f.shape, complex)
+    kp, kb = track.pad.stiffness(f, track.damping), track.ballast.stiffness(f, track.damping)
+    return kp / (kp + kb - track.sleeper.mass_kg * (TWO_PI * f) ** 2)
+
+
+def support_stiffness(track: Track, freqs_hz) -> np.ndarray:
+    """Dynamic stiffness of one support seen by the rail [N/m]: ballasted,
+    ``K_s = K_p (K_b - M_s w^2) / (K_p + K_b - M_s w^2)`` (docs/physics.md §2.3); on a slab
+    ``K_s = K_p``."""
+    f = np.asarray(freqs_hz, dtype=float)
+    kp = track.pad.stiffness(f, track.damping)
+    if track.form == "slab":
+        return kp
+    return kp * (1.0 - sleeper_transmissibility(track, f))
 
 
 # ----------------------------------------------------------------------------------------

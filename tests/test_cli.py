@@ -5,6 +5,8 @@ import json
 import numpy as np
 import pytest
 
+import rollnoise_core as rc
+from rollnoise_core import track
 from rollnoise_core.cli import main
 
 
@@ -60,7 +62,8 @@ def test_receptance_json(tmp_path):
     )
     doc = json.loads((tmp_path / "r.json").read_text())
     re = np.array(doc["receptance_m_per_n"]["discrete"]["imag"])
-    assert re.size == 50 and np.all(re < 0) and abs(doc["pinned_pinned_hz"] - 1246) < 5
+    f_pp = track.pinned_pinned_frequency(rc.case("soft-300").track)
+    assert re.size == 50 and np.all(re < 0) and abs(doc["pinned_pinned_hz"] - f_pp) < 0.1
 
 
 def test_simulate_writes_all_channels(tmp_path):

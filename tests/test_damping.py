@@ -40,17 +40,18 @@ def test_complex_stiffness_is_passive_and_static_stiffness_real(eta, model):
 
 def test_causal_fit_holds_the_loss_factor_within_stated_bounds():
     """The figures quoted in the README "Damping" section."""
-    rail = deviation(0.02, Damping("causal"), 1, track.RAIL_DAMPING_BAND_HZ, *track.RAIL_DAMPING_BAND_HZ)
-    pad = deviation(0.25, Damping("causal"), 1, track.PAD_DAMPING_BAND_HZ, *track.PAD_DAMPING_BAND_HZ)
+    c = Damping("causal")
+    rail = deviation(0.02, c, 1, track.RAIL_DAMPING_BAND_HZ, *track.RAIL_DAMPING_BAND_HZ, static="nominal")
+    pad = deviation(0.25, c, 1, track.PAD_DAMPING_BAND_HZ, *track.PAD_DAMPING_BAND_HZ)
     ballast = deviation(
-        1.0, Damping("causal"), 1, track.BALLAST_DAMPING_BAND_HZ, *track.BALLAST_DAMPING_BAND_HZ
+        1.0, c, 1, track.BALLAST_DAMPING_BAND_HZ, *track.BALLAST_DAMPING_BAND_HZ, static="nominal"
     )
-    assert 0.96 < rail["real_min"] and rail["real_max"] < 1.04
-    assert 0.96 < rail["loss_ratio_min"] and rail["loss_ratio_max"] < 1.05
+    assert 1.0 < rail["real_min"] and rail["real_max"] < 1.08  # static 1: stiffer in the band
+    assert 0.92 < rail["loss_ratio_min"] and rail["loss_ratio_max"] < 1.0
     assert 0.70 < pad["real_min"] and pad["real_max"] < 1.25
     assert 0.80 < pad["loss_ratio_min"] and pad["loss_ratio_max"] < 1.35
-    assert 0.70 < ballast["real_min"] and ballast["real_max"] < 1.40
-    assert 0.60 < ballast["loss_ratio_min"] and ballast["loss_ratio_max"] < 1.10
+    assert 1.0 < ballast["real_min"] and ballast["real_max"] < 1.40
+    assert 0.20 < ballast["loss_ratio_min"] and ballast["loss_ratio_max"] < 1.25
 
 
 def test_viscous_model_matches_loss_factor_at_its_reference_frequency():
@@ -66,4 +67,7 @@ def test_causal_receptance_stays_within_5_db_of_hysteretic(pad):
         tr = track.Track(pad=track.Pad(pad), spacing_m=PAPER_SPACING_M, damping=Damping(model))
         out.append(20 * np.log10(np.abs(track.receptance(tr, f, 0, 0, "continuous"))))
     diff = np.abs(out[1] - out[0])
-    assert diff.max() < 4.0 and np.sqrt(np.mean(diff**2)) < 1.5
+    # the causal ballast is its nominal stiffness at DC and stiffer in its band (up to 1.38x):
+    # measured at most 4.03 dB (soft pads) / 3.58 dB (stiff), near the ballast resonance at
+    # 80 Hz; rms 1.60 / 1.38 dB
+    assert diff.max() < 5.0 and np.sqrt(np.mean(diff**2)) < 2.0

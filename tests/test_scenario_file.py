@@ -93,7 +93,27 @@ def test_example_files_load(path):
         ("sensors: {name: a}\n", ["sensors", "list"]),
         ("measurements:\n  - {name: m, channel: wheelset_0/contact_force, fs_hz: -1}\n", ["fs_hz", "-1"]),
         ("measurements:\n  - {name: m, channel: x, fs_hz: 100}\n", ["channel", "'x'", "trackside/<sensor>"]),
-        ("train:\n  - {offset_m: 0, wheel: big}\n", ["train[0]", "'wheel'", "offset_m"]),
+        ("train:\n  - {offset_m: 0, wheels: big}\n", ["train[0]", "'wheels'", "offset_m"]),
+        ("train:\n  - {offset_m: 0, wheel: {radius_m: 9}}\n", ["wheel radius_m", "9", "[0.1, 2] m"]),
+        ("track: {rail: 52E1}\n", ["track.rail", "520", "60E1"]),
+        ("track: {rail: {section: 60E1, width_m: 1}}\n", ["track.rail", "'width_m'", "inertia_m4"]),
+        (
+            "track: {pad: {static_stiffness_npm: 2.0e8, dynamic_stiffness_npm: 1.0e8}}\n",
+            ["static_stiffness_npm", "2e+08", "below the dynamic"],
+        ),
+        ("track: {pad: {stiffness_npm: 1.0e8, static_stiffness_npm: 5.0e7}}\n", ["track.pad", "datasheet"]),
+        ("track: {form: floating}\n", ["track.form", "'floating'", "'slab'"]),
+        ("track: {spacing_m: 5}\n", ["spacing_m", "5", "[0.1, 2] m"]),
+        ("track: {damping: none}\n", ["track.damping", "'none'", "'causal'"]),
+        (
+            "pad_stiffness_npm: 1.0e8\ntrack: {pad: {stiffness_npm: 2.0e8}}\n",
+            ["pad_stiffness_npm and track.pad"],
+        ),
+        ("wheel: {modes: fancy}\n", ["wheel.modes", "'fancy'", "estimated-920"]),
+        ("wheel: {mass_kg: 500}\n", ["wheel", "'mass_kg'", "unsprung_mass_kg"]),
+        ("wheel_roughness: rusty\n", ["wheel_roughness", "'rusty'", "disc-braked"]),
+        ("wheel_roughness: {csv: nope.csv}\n", ["wheel_roughness.csv", "cannot be read"]),
+        ("wheel_roughness: {preset: disc-braked, offset_db: 99}\n", ["offset_db", "99", "[-60, 40] dB"]),
         ("pad_stiffness_npm: 'big'\n", ["pad", "'big'", "finite number"]),
         ("case: [\n", ["not valid YAML", "line"]),
         ("- 1\n- 2\n", ["must be a mapping"]),
@@ -107,6 +127,51 @@ def test_bad_files_get_one_line(tmp_path, text, words):
     assert "\n" not in msg and str(p) in msg
     for w in words:
         assert w in msg, (w, msg)
+
+
+def test_track_wheel_and_wheel_roughness_sections(tmp_path):
+    """The sections of docs/scenarios.md §2 build the track, the wheels and the combined
+    roughness they say; a CSV roughness is read relative to the file."""
+    (tmp_path / "wheel.csv").write_text("# measured\nwavelength_m,level_db\n0.1,3.0\n0.05,5.0\n0.02,-2.0\n")
+    s = scenario_file.load(
+        _write(
+            tmp_path,
+            "case: soft-200\ntrack:\n  form: slab\n  rail: 54E1\n"
+            "  pad: {static_stiffness_npm: 1.2e8, dynamic_stiffness_npm: 2.0e8, test_frequency_hz: 10}\n"
+            "  spacing_m: 0.6\n  ballast: {stiffness_npm: 6.0e7}\n"
+            "wheel: {radius_m: 0.42, unsprung_mass_kg: 550, modes: rigid}\n"
+            "wheel_roughness: {csv: wheel.csv, offset_db: 2}\n"
+            "train:\n  - {offset_m: 0}\n  - {offset_m: 2.5, wheel: {radius_m: 0.40}}\n",
+        )
+    )
+    tr = s.track
+    assert (tr.form, tr.rail.name, tr.spacing_m, tr.ballast.stiffness_npm) == ("slab", "54E1", 0.6, 6e7)
+    assert (tr.pad.static_stiffness_npm, tr.pad.stiffness_npm, tr.pad.test_frequency_hz) == (1.2e8, 2e8, 10)
+    assert tr.pad.loss_factor == from_parameters("soft-200").track.pad.loss_factor
+    assert (s.wheel.radius_m, s.wheel.mass_kg, s.wheel.modes) == (0.42, 550, ())
+    assert [w.wheel.radius_m for w in s.wheelsets] == [0.42, 0.40]
+    assert np.allclose(s.wheel_roughness.levels_db, [5.0, 7.0, 0.0])  # 10, 20, 50 cycles/m, +2 dB
+    both = 10 * np.log10(10 ** (np.array(s.roughness.levels_db) / 10))
+    rail = s.rail_roughness.offset(s.roughness_offset_db)
+    k = list(np.round(10 * np.log10(rail.wavenumbers_cpm))).index(13)  # the 5 cm band
+    j = list(np.round(10 * np.log10(s.roughness.wavenumbers_cpm))).index(13)
+    assert both[j] == pytest.approx(10 * np.log10(10 ** (rail.levels_db[k] / 10) + 10**0.7), abs=1e-9)
+    yaml_number = scenario_file.load(_write(tmp_path, "track: {rail: 49E1}\n", "n.yaml"))
+    assert yaml_number.track.rail.name == "49E1"  # YAML read 49E1 as 490.0
+
+
+def test_wheel_roughness_presets_are_the_cnossos_spectra():
+    from rollnoise_core import roughness
+
+    cast = roughness.wheel_roughness("tread-braked-cast-iron")
+    disc = roughness.wheel_roughness("disc-braked")
+    assert roughness.wheel_roughness("smooth") is None
+    assert len(cast.levels_db) == len(disc.levels_db) == 35
+    lam = cast.wavelengths_m
+    assert lam.max() == pytest.approx(10**0.3, rel=1e-12) and lam.min() == pytest.approx(10**-3.1, rel=1e-12)
+    peak = lam[np.argmax(cast.levels_db)]
+    assert peak == pytest.approx(0.05, rel=0.01) and max(cast.levels_db) == pytest.approx(11.11)
+    assert np.mean(disc.levels_db) < np.mean(cast.levels_db)
 
 
 def test_missing_file_gets_one_line(tmp_path):

@@ -63,7 +63,7 @@ def test_sleeper_dynamics():
     1/f^2 (-12 dB per octave)."""
     tr = case("stiff-300").track
     ts = np.abs(soundpower.sleeper_transmissibility(tr, [1.0, 1000.0, 2000.0]))
-    kp, kb = tr.pad.stiffness_npm, tr.ballast.stiffness_npm
+    kp, kb = (e.stiffness([0.0], tr.damping)[0].real for e in (tr.pad, tr.ballast))  # static values
     assert ts[0] == pytest.approx(kp / (kp + kb), rel=0.02)
     assert 20 * np.log10(ts[2] / ts[1]) == pytest.approx(-12.0, abs=2.0)
 

@@ -23,7 +23,8 @@ LAYERS = {
     "engine": "greens railfit railengines contactinput seenwheels trackside outputstages span timedomain "
     "warmup",
     "fed by chunks": "soundpower passby mictable microphone cnossos monitoring",
-    "runs and tools": "runs paper sweep sweeprun runwriter manifest scenario_file plots cli cli_acoustics",
+    "runs and tools": "runs paper sweep sweeprun runwriter manifest scenario_track scenario_file plots cli "
+    "cli_acoustics",
 }
 #: the engine's driver: what the fed layer never imports
 DRIVER = {"timedomain", "railengines", "warmup"}

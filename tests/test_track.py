@@ -117,8 +117,13 @@ def test_pinned_pinned_frequency_against_timoshenko_formula(d):
 def test_spacing_for_a_target_pinned_pinned_frequency():
     tr = track.Track(pad=track.Pad(100e6))
     d = track.spacing_for_pinned_pinned(tr, 1250.0)
-    assert 0.54 < d < 0.55 and abs(d - PAPER_SPACING_M) < 2e-3  # how the preset was chosen
     assert abs(track.pinned_pinned_frequency(tr.replace(spacing_m=d)) - 1250.0) < 0.5
+    # the preset 0.545 m was chosen this way with a rail whose static modulus was 0.88 of the
+    # nominal; with the nominal static modulus the spacing for 1250 Hz is 0.552 m, and the
+    # preset's pinned-pinned frequency is 1274 Hz (docs/physics.md §2.8)
+    assert 0.55 < d < 0.555
+    f_preset = track.pinned_pinned_frequency(tr.replace(spacing_m=PAPER_SPACING_M))
+    assert 1265.0 < f_preset < 1285.0
 
 
 def test_paper_spacing_puts_pinned_pinned_at_1250_hz():

@@ -2,9 +2,9 @@ rosbag2_bagfile_information:
   version: 9
   storage_identifier: mcap
   duration:
-    nanoseconds: 3999910849
+    nanoseconds: 3999233420
   starting_time:
-    nanoseconds_since_epoch: 1797952237080059188
+    nanoseconds_since_epoch: 1798074399462992064
   message_count: 501
   topics_with_message_count:
   - topic_metadata:
@@ -146,9 +146,9 @@ rosbag2_bagfile_information:
   files:
   - path: sample_0.mcap
     starting_time:
-      nanoseconds_since_epoch: 1797952237080059188
+      nanoseconds_since_epoch: 1798074399462992064
     duration:
-      nanoseconds: 3999910849
+      nanoseconds: 3999233420
     message_count: 501
   custom_data:
     recorder: rollnoise_ros.nodes.record
