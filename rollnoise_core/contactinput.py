@@ -6,7 +6,10 @@ v dt) as a Gaussian process whose PSD is the scenario's roughness PSD times the 
 |H|^2 times an anti-alias taper (1 up to 0.40 fs, cos^2 to 0 at fs/2). A speed or preload change
 cross-fades to a new stream over ``crossfade`` samples (sin/cos, equal power); a level change
 ramps the gain linearly. A trailing wheelset reads the same rail profile at its own position,
-delayed by offset / (v dt) and interpolated with a Kaiser-windowed sinc. Units: m.
+delayed by offset / (v dt) and interpolated with a Kaiser-windowed sinc. With a wheel
+roughness (Scenario.wheel_roughness) the rail stream carries the rail's alone and every
+wheelset rolls its own wheel roughness, a stream of its own seed (:meth:`RoughnessInput.wheels`;
+random, not periodic with the circumference); the level changes act on the rail's. Units: m.
 """
 
 from __future__ import annotations
@@ -31,33 +34,48 @@ class RoughnessInput:
     def __init__(self, seed: int, fs_hz: float, scenario: Scenario):
         self.seed, self.fs = seed, fs_hz
         self._generation = 0
+        self._rail_part = "both" if scenario.wheel_roughness is None else "rail"
+        self._n_w = len(scenario.wheelsets)
         self._stream = self._new_stream(scenario)
+        self._wheel = self._wheel_streams(scenario)  # None for smooth wheels
+        self._generation += 1
         self._fade = None  # (old stream, samples done, samples total)
+        self._wheel_fade = None  # (old wheel streams, samples done, samples total)
         self._gain = 1.0  # roughness gain relative to the stream design
         self._gain_ramp = None  # (start gain, end gain, samples done, total)
         self._profile = np.zeros(0)  # rail profile of the leading wheelset, for trailing ones
         self._profile_start = 0  # engine index of _profile[0]
         self._weights: dict[float, np.ndarray] = {}  # interpolation weights by delay fraction
 
-    def _new_stream(self, s: Scenario) -> RoughnessStream:
+    def _new_stream(self, s: Scenario, part: str | None = None, key: tuple = (0,)) -> RoughnessStream:
         v = s.speed_mps
         lo, hi = ROUGHNESS_TAPER
+        part = self._rail_part if part is None else part
 
         def psd(nu):
             x = v * np.asarray(nu) / self.fs
             taper = np.where(x <= lo, 1.0, np.cos(0.5 * np.pi * np.clip((x - lo) / (hi - lo), 0, 1)) ** 2)
-            return s.filtered_roughness_psd(nu) * taper
+            return s.filtered_roughness_psd(nu, part) * taper
 
-        ss = np.random.SeedSequence(self.seed, spawn_key=(0, self._generation))
-        self._generation += 1
+        ss = np.random.SeedSequence(self.seed, spawn_key=(*key, self._generation))
         return RoughnessStream(
             psd, v / self.fs, seed=int(ss.generate_state(1, np.uint64)[0] >> 1), dtype=np.float32
         )
+
+    def _wheel_streams(self, s: Scenario) -> list[RoughnessStream] | None:
+        """One wheel-roughness stream per wheelset (spawn key (1, wheelset, generation))."""
+        if s.wheel_roughness is None:
+            return None
+        return [self._new_stream(s, "wheel", (1, a)) for a in range(self._n_w)]
 
     def change_stream(self, new: Scenario, crossfade: int) -> None:
         """A new sampling grid or contact patch: cross-fade to the stream of ``new``."""
         self._fade = (self._stream, 0, crossfade)
         self._stream = self._new_stream(new)
+        if self._wheel is not None:
+            self._wheel_fade = (self._wheel, 0, crossfade)
+            self._wheel = self._wheel_streams(new)
+        self._generation += 1
         self._weights.clear()  # new delays
 
     def change_level(self, change_db: float, ramp: int) -> None:
@@ -88,6 +106,20 @@ class RoughnessInput:
             gains = g0 + (g1 - g0) * np.clip((k + 1) / total, 0.0, 1.0)
             self._gain_ramp = None if done + n >= total else (g0, g1, done + n, total)
         return r * gains
+
+    def wheels(self, n: int) -> np.ndarray | None:
+        """Every wheelset's next ``n`` wheel-roughness samples [m], (n_wheelsets, n); None for
+        smooth wheels. Every stream advances whether its wheelset is stepped or not, so the
+        samples do not depend on which are."""
+        if self._wheel is None:
+            return None
+        out = np.array([w.next(n) for w in self._wheel], float)
+        if self._wheel_fade is not None:
+            old, done, total = self._wheel_fade
+            w = np.clip((np.arange(done, done + n) + 1) / (total + 1), 0.0, 1.0)
+            out = np.sin(0.5 * np.pi * w) * out + np.cos(0.5 * np.pi * w) * np.array([o.next(n) for o in old])
+            self._wheel_fade = None if done + n >= total else (old, done + n, total)
+        return out
 
     def trailing(self, lead, i0: int, step_m: float, offsets: np.ndarray, out: np.ndarray, rows=None):
         """The rail profile at each trailing wheelset's position (rows 1.. of ``out``; only

@@ -198,10 +198,20 @@ class Scenario:
         rail = self.rail_roughness.offset(self.roughness_offset_db)
         return rail if self.wheel_roughness is None else combine(rail, self.wheel_roughness)
 
-    def filtered_roughness_psd(self, nu_cpm) -> np.ndarray:
-        """Roughness PSD after the contact filter, G_x(nu) |H(2 pi nu)|^2 [m^3]."""
+    def filtered_roughness_psd(self, nu_cpm, part: str = "both") -> np.ndarray:
+        """Roughness PSD after the contact filter, G_x(nu) |H(2 pi nu)|^2 [m^3], of the
+        combined roughness (``part="both"``), of the rail's alone (``"rail"``, offset applied)
+        or of the wheel's alone (``"wheel"``; zero for a smooth wheel)."""
         nu = np.asarray(nu_cpm, dtype=float)
-        return self.roughness.psd(nu) * contact.filter_power(
+        if part == "both":
+            spec = self.roughness
+        elif part == "rail":
+            spec = self.rail_roughness.offset(self.roughness_offset_db)
+        elif self.wheel_roughness is None:
+            return np.zeros(nu.shape)
+        else:
+            spec = self.wheel_roughness
+        return spec.psd(nu) * contact.filter_power(
             2 * np.pi * nu, self.patch.rolling_semi_axis_m, self.contact_filter
         )
 

@@ -91,3 +91,32 @@ def test_bad_spectra_rejected():
         R.iso3095_limit().offset(float("nan"))
     with pytest.raises(ValueError, match="dx_m = 0"):
         R.RoughnessStream(R.iso3095_limit().psd, 0.0)
+
+
+def test_every_wheelset_rolls_its_own_wheel_roughness():
+    """A bogie on a smooth rail with tread-braked wheels: the roughness channel of each
+    wheelset is its own wheel's, uncorrelated with the other's at every lag up to the axle
+    spacing (one shared stream would repeat it 2.5 m later); the two have the preset's rms;
+    chunking does not change a bit."""
+    from td_helpers import SMOOTH
+
+    import rollnoise_core as rc
+    from rollnoise_core import train
+    from rollnoise_core.roughness import wheel_roughness
+    from rollnoise_core.timedomain import Simulator
+
+    s = rc.case("soft-300").replace(
+        rail_roughness=SMOOTH, wheel_roughness=wheel_roughness("tread-braked-cast-iron")
+    )
+    s = s.replace(train=train.preset("bogie", s.wheel))
+    whole = Simulator(s, seed=2).advance(40960).chunk
+    cut = Simulator(s, seed=2)
+    parts = [cut.advance(n).chunk for n in (1000, 7, 30000, 9953)]
+    assert all(np.array_equal(np.concatenate([p[k] for p in parts]), whole[k]) for k in whole.names)
+    a, b = (whole[f"wheelset_{k}/roughness"][8192:] for k in (0, 1))
+    a, b = a - a.mean(), b - b.mean()
+    delay = int(round(2.5 / (s.speed_mps / 25600.0)))
+    lags = np.arange(0, delay + 200, 50)
+    corr = [np.dot(a[: a.size - k], b[k:]) / np.sqrt(np.dot(a, a) * np.dot(b, b)) for k in lags]
+    assert np.max(np.abs(corr)) < 0.1
+    assert 0.7 < np.std(a) / np.std(b) < 1.4 and np.std(a) > 1e-7

@@ -48,6 +48,32 @@ def test_v_to_0_limit_matches_frequency_domain_within_half_a_db(name, fs, engine
     assert max(worst.values()) < 0.5, worst
 
 
+@pytest.mark.validate  # long: make validate (README, Validation)
+@pytest.mark.parametrize("preset", ["tread-braked-cast-iron", "tread-braked-composite", "disc-braked"])
+def test_wheel_roughness_in_both_models_within_half_a_db(preset):
+    """The v -> 0 comparison above with a wheel roughness preset: the TD rail stream carries
+    the rail's roughness and the wheel its own stream, the FD the combined spectrum; contact
+    force and rail acceleration agree within 0.5 dB per band, 100 Hz - 5 kHz, and the cast-iron
+    wheel raises the force in the bands where its roughness exceeds the rail's."""
+    from rollnoise_core.roughness import wheel_roughness
+
+    s = rc.case("soft-300").replace(
+        kinematics="stationary", rotation=False, wheel_roughness=wheel_roughness(preset)
+    )
+    sim, c = run(s, 20.0, support="continuous", contact_model="linear", seed=3)
+    centres = spectra.third_octave_centres(100, 5000)
+    _, fd_levels = fd.predict_bands(s, 100, 5000, rigid_mass=True)
+    _, smooth_levels = fd.predict_bands(s.replace(wheel_roughness=None), 100, 5000, rigid_mass=True)
+    worst = {}
+    for ch, quantity, fd_key in (CHANNELS[0], CHANNELS[2]):
+        x = c[W0 + ch] - c[W0 + ch].mean()
+        f, p = spectra.welch(x, sim.fs, 8192)
+        worst[ch] = np.abs(spectra.band_levels(f, p, centres, quantity) - fd_levels[fd_key]).max()
+    assert max(worst.values()) < 0.5, worst
+    if preset == "tread-braked-cast-iron":
+        assert (fd_levels["force"] - smooth_levels["force"]).max() > 3.0
+
+
 def _lines(name, **kw):
     """Amplitudes [N] of the force lines at k v/d, k = 1..5, on a smooth rail, and the spectrum."""
     s = smooth(name)
