@@ -263,7 +263,8 @@ class GroundTruthEvent:
     """Where and when a defect acts: ``type`` (EVENT_TYPES), ``wheelset``, ``sample_index``
     (the nearest engine sample), ``stamp_s`` = sample_index / fs [s], ``x_m`` the track
     position of the wheelset's centre at that sample [m], ``defect`` the index of the defect
-    in the scenario's list and ``parameters`` its parameters (:func:`parameters`)."""
+    in the scenario's list, ``parameters`` its parameters (:func:`parameters`) and ``fs_hz``
+    the engine rate [Hz] its sample_index counts."""
 
     type: str
     wheelset: int
@@ -272,6 +273,7 @@ class GroundTruthEvent:
     x_m: float
     defect: int
     parameters: dict
+    fs_hz: float = float("nan")
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -489,7 +491,7 @@ class DefectInput:
         k = pos.index(x)
         if not i0 <= k < i0 + n:
             return None
-        return GroundTruthEvent(kind, a, k, k / self.fs, pos(k), i, dict(self.params[i]))
+        return GroundTruthEvent(kind, a, k, k / self.fs, pos(k), i, dict(self.params[i]), self.fs)
 
 
 class _Positions:

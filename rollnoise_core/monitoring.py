@@ -61,7 +61,8 @@ class Detection:
     its threshold, relative to the threshold. Type-specific values (NaN where they do not
     apply): ``peak_force_n`` [N], ``dynamic_ratio`` (peak / static load), ``static_load_n`` [N],
     ``flat_length_m`` [m], ``channel`` (the crib), ``frequency_hz`` [Hz], ``wavelength_m`` [m],
-    ``amplitude_m`` [m], ``prominence_db`` [dB]."""
+    ``amplitude_m`` [m], ``prominence_db`` [dB]; ``fs_hz``: the input stream's rate [Hz], so that
+    sample_index / fs_hz = stamp_s on every stream (ground truth: the engine's rate)."""
 
     type: str
     sample_index: int
@@ -78,6 +79,7 @@ class Detection:
     wavelength_m: float = math.nan
     amplitude_m: float = math.nan
     prominence_db: float = math.nan
+    fs_hz: float = math.nan
 
     def to_dict(self) -> dict:
         return {k: v.item() if isinstance(v, np.generic) else v for k, v in asdict(self).items()}
@@ -228,6 +230,7 @@ class WheelFlatDetector:
                     static_load_n=static,
                     flat_length_m=length,
                     channel=ch,
+                    fs_hz=self.fs,
                 )  # fmt: skip
             )
         return out
@@ -383,6 +386,7 @@ class CorrugationDetector:
                 wavelength_m=lam,
                 amplitude_m=amp,
                 prominence_db=prom,
+                fs_hz=self.fs,
             )  # fmt: skip
         ]
 
@@ -435,26 +439,36 @@ def stream_channel(name: str) -> tuple[str, str]:
     return "", name
 
 
+def time_s(item: dict) -> float:
+    """The time after the start [s] of a detection or a ground-truth event as a dict: its
+    ``stamp_s``, or ``sample_index / fs_hz`` (the messages' fields: each index counts samples
+    of its own stream, so only the ratio compares)."""
+    if "stamp_s" in item:
+        return float(item["stamp_s"])
+    return int(item["sample_index"]) / float(item["fs_hz"])
+
+
 def score(detections, events, speed_mps: float, tolerance_s: float = MATCH_S, frame_m: float = 8.0) -> dict:
-    """Detections against the ground truth (docs/defects.md §6), both as dicts (``to_dict``)
-    with ``type``, ``stamp_s`` [s] and ``wheelset``: a ``wheel_flat`` detection is a hit when a
+    """Detections against the ground truth (docs/defects.md §6), both as dicts (``to_dict``, or
+    the messages' fields) with ``type``, ``wheelset`` and a time (:func:`time_s`): a
+    ``wheel_flat`` detection is a hit when a
     ``flat_impact`` lies within ``tolerance_s`` of it; a ``corrugation`` detection when its frame
     (``frame_m`` of track at ``speed_mps``, from its stamp) overlaps a corrugated span its
     wheelset runs over (entry to exit). Returns, per detection type, the detections, hits and
     false alarms, and the events per type."""
-    flats = np.array(sorted(e["stamp_s"] for e in events if e["type"] == "flat_impact"))
+    flats = np.array(sorted(time_s(e) for e in events if e["type"] == "flat_impact"))
     spans, open_ = [], {}
-    for e in sorted(events, key=lambda e: e["stamp_s"]):
+    for e in sorted(events, key=time_s):
         if e["type"] == "corrugation_entry":
-            open_[(e["wheelset"], e["defect"])] = e["stamp_s"]
+            open_[(e["wheelset"], e["defect"])] = time_s(e)
         elif e["type"] == "corrugation_exit":
             t_in = open_.pop((e["wheelset"], e["defect"]), -math.inf)
-            spans.append((e["wheelset"], t_in, e["stamp_s"]))
+            spans.append((e["wheelset"], t_in, time_s(e)))
     spans += [(w, t, math.inf) for (w, _), t in open_.items()]  # still inside at the end
     t_frame = frame_m / speed_mps
     out = {t: {"detections": 0, "hits": 0, "false_alarms": 0} for t in DETECTION_TYPES}
     for d in detections:
-        t = d["stamp_s"]
+        t = time_s(d)
         if d["type"] == "wheel_flat":
             hit = flats.size > 0 and float(np.min(np.abs(flats - t))) <= tolerance_s
         else:

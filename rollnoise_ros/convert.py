@@ -270,6 +270,7 @@ EVENT_INTS = ("wheelset", "sample_index", "defect")
 DETECTION_INTS = ("wheelset", "sample_index", "channel")
 #: The float fields of a Detection message, named as in monitoring.Detection.
 DETECTION_VALUES = (
+    "fs_hz",
     "severity",
     "confidence",
     "peak_force_n",
@@ -301,7 +302,7 @@ def event_to_msg(event, stamp_ns: int, frame_id: str):
 
     from rollnoise_interfaces.msg import GroundTruthEvent
 
-    m = _fill(GroundTruthEvent(), event, stamp_ns, frame_id, EVENT_INTS, ("x_m",))
+    m = _fill(GroundTruthEvent(), event, stamp_ns, frame_id, EVENT_INTS, ("x_m", "fs_hz"))
     m.parameters_json = json.dumps(event.parameters, sort_keys=True)
     return m
 

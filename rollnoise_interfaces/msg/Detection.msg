@@ -8,8 +8,11 @@ string TYPE_WHEEL_FLAT=wheel_flat
 string TYPE_CORRUGATION=corrugation
 string type
 
-# Sample index on the input stream (the WILD channels' or the axle-box channel's own rate).
+# Sample index on the input stream (the WILD channels' or the axle-box channel's own rate),
+# and that rate [Hz]: sample_index / fs_hz is the time after the start [s], on the same clock
+# as GroundTruthEvent's sample_index / fs_hz (docs/ROS.md, "Indices").
 uint64 sample_index
+float64 fs_hz
 
 # wheel_flat: the axle count at the site (the n-th wheel to pass, from 0);
 # corrugation: the wheelset whose axle box was measured.

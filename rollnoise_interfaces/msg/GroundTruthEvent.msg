@@ -15,8 +15,10 @@ string type
 # Wheelset that meets the defect (0 = leading).
 int32 wheelset
 
-# Engine sample nearest to the event (VibrationChunk.first_sample_index scale).
+# Engine sample nearest to the event (VibrationChunk.first_sample_index scale), and the
+# engine rate [Hz]: sample_index / fs_hz is the time after the start [s] (docs/ROS.md, "Indices").
 uint64 sample_index
+float64 fs_hz
 
 # Position of the wheelset's centre along the track at that sample [m] (x: direction of
 # travel, REP-103).

@@ -33,7 +33,7 @@ def _detections(msgs):
 
 def test_wheel_flat_ground_truth_and_detections_live_and_replayed(tmp_path, procs):
     from rollnoise_core import scenario_file
-    from rollnoise_core.monitoring import monitored_channels
+    from rollnoise_core.monitoring import monitored_channels, score
     from rollnoise_ros import topics as T
     from rollnoise_ros.convert import DETECTION_VALUES, stamp_to_ns
 
@@ -106,6 +106,24 @@ def test_wheel_flat_ground_truth_and_detections_live_and_replayed(tmp_path, proc
             assert min(abs(t - d["stamp_s"]) for t in impacts) <= 0.005
     summary = json.loads(det_json.read_text())
     assert summary["detections"] == len(live) and summary["gaps"] == 0
+
+    # indices that compare: each message's sample_index counts its own stream (the WILD stage
+    # at 12.8 kHz, the engine at 25.6 kHz); sample_index / fs_hz is the time on one clock, and
+    # scoring the messages by it gives the core's score
+    assert {m.fs_hz for m in truth} == {25600.0}
+    assert {m.fs_hz for m in live if m.type == "wheel_flat"} == {12800.0}
+    for m in live:
+        assert m.sample_index / m.fs_hz == pytest.approx(
+            by_key[(m.type, m.sample_index, m.channel)]["stamp_s"]
+        )
+    fields = lambda m, names: {k: getattr(m, k) for k in names}  # noqa: E731
+    as_msgs = (
+        [fields(m, ("type", "wheelset", "sample_index", "fs_hz")) for m in live],
+        [fields(m, ("type", "wheelset", "sample_index", "fs_hz", "defect")) for m in truth],
+    )
+    v = scenario.speed_mps
+    assert score(*as_msgs, v) == score(reference, events, v)
+    assert score(*as_msgs, v)["wheel_flat"]["hits"] >= 2
 
     # replay the streams (not the detections) into a second detector: the same detections
     bag2 = tmp_path / "replayed"
