@@ -28,6 +28,8 @@ IFACE_SRC   := $(IFACE_DIR)/CMakeLists.txt $(IFACE_DIR)/package.xml $(wildcard $
 TF_DIR      := ros_vendor/tf2_msgs
 TF_BUILD    := build/cmake-tf2_msgs
 TF_STAMP    := $(VENV)/.rollnoise-tf2-msgs
+JS_DIR      := tests/ros/js
+JS_STAMP    := $(VENV)/.rollnoise-js-client
 
 .PHONY: run test test-fast validate lint boundscheck bench setup clean interfaces fd paper figures
 
@@ -132,13 +134,19 @@ $(TF_STAMP): $(TF_DIR)/CMakeLists.txt $(TF_DIR)/package.xml $(TF_DIR)/msg/TFMess
 	$(PY) -c "from tf2_msgs.msg import TFMessage"
 	touch $@
 
+# The live view's test client (tests/ros/js: @foxglove/ws-protocol, pinned by its lock file),
+# when npm is on this machine; without it the test says why it is skipped.
+$(JS_STAMP): $(JS_DIR)/package.json $(JS_DIR)/package-lock.json | $(PY)
+	if command -v npm >/dev/null; then npm ci --prefix $(JS_DIR) --no-audit --no-fund --loglevel=error; fi
+	touch $@
+
 # The project itself, non-editable (an editable install skips the data files
 # that `ros2 run` needs: ament index marker, package.xml, lib/rollnoise_ros/*).
 # build/lib is removed first: setuptools reuses it, so a module deleted from the source tree
 # would otherwise still be installed. The kernels are compiled once here, into numba's cache,
 # so that every later process loads the same machine code and all of them agree bit for bit
 # (rollnoise_core/warmup.py); -P: the installed package, not this checkout's copy.
-$(STAMP): $(SOURCES) $(DEPS_STAMP) $(IFACE_STAMP) $(TF_STAMP) | $(PY)
+$(STAMP): $(SOURCES) $(DEPS_STAMP) $(IFACE_STAMP) $(TF_STAMP) $(JS_STAMP) | $(PY)
 	rm -rf build/lib build/bdist.*
 	$(PY) -m pip install -q --no-deps --force-reinstall .
 	$(PY) -P -m rollnoise_core.warmup

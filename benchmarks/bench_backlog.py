@@ -44,7 +44,7 @@ from bench_record import safe_env  # noqa: E402
 
 N = 1024
 FS = 25600.0
-NODES = ("simulator", "spectra", "record", "preparer")
+NODES = ("simulator", "spectra", "record", "preparer", "detector", "foxglove")
 
 
 def children_of(pid: int) -> list[int]:

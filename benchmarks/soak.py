@@ -2,6 +2,7 @@
 
     .venv/bin/python benchmarks/soak.py                  # 3600 s: run it on a quiet machine
     .venv/bin/python benchmarks/soak.py --duration 120   # a short check of the script
+    .venv/bin/python benchmarks/soak.py --max-bag-duration-s 600   # split the bag every 10 min
 
 The RSS of every process of the run (up, simulator, spectra, record, and the simulator's
 prepare process if there is one) is sampled every --every seconds. Reported, with the
@@ -52,7 +53,7 @@ def read_bag(bag: Path) -> dict:
     from rollnoise_ros.bag import open_bag
 
     meta = open_bag(bag)
-    out = {"metadata_messages": meta.message_count}
+    out = {"metadata_messages": meta.message_count, "files": len(meta.mcap_files)}
     chunk_topics = {T.absolute(c.topic) for c in T.channels(1)}
     idx = {t: [] for t in chunk_topics}
     n = 0
@@ -91,6 +92,12 @@ def main() -> int:
     ap.add_argument("--every", type=float, default=10.0, help="RSS sampling period [s]")
     ap.add_argument("--case", default="stiff-300")
     ap.add_argument("--keep", action="store_true", help="keep the bag and the summary")
+    ap.add_argument(
+        "--max-bag-duration-s",
+        type=float,
+        default=0.0,
+        help="split the bag (rollnoise up's option; 0: one file)",
+    )
     args = ap.parse_args()
     env = safe_env()
     work = Path(tempfile.mkdtemp(prefix="rollnoise-soak-"))
@@ -99,12 +106,14 @@ def main() -> int:
     load = os.getloadavg()
     print(
         f"soak: rollnoise up --case {args.case} --duration {args.duration:g} at real time, spectra and "
-        f"recording; RSS every {args.every:g} s; load average before {load[0]:.2f} {load[1]:.2f} "
+        f"recording, bag split every {args.max_bag_duration_s:g} s (0: one file); RSS every "
+        f"{args.every:g} s; load average before {load[0]:.2f} {load[1]:.2f} "
         f"({os.cpu_count()} CPUs)",
         flush=True,
     )
     up, lines, streaming = start_up(
-        ["--case", args.case, "--duration", str(args.duration), "--out", str(out), "--json", str(summary)],
+        ["--case", args.case, "--duration", str(args.duration), "--out", str(out), "--json", str(summary)]
+        + ["--max-bag-duration-s", str(args.max_bag_duration_s)],
         env,
     )
     rss: dict[str, list[tuple[float, float]]] = {r: [] for r in ROLES}
@@ -157,7 +166,9 @@ def main() -> int:
             )
     complete = bag["rosbags_messages"] == bag["mcap_messages"] == bag["metadata_messages"]
     counts = f"rosbags {bag['rosbags_messages']}, mcap {bag['mcap_messages']} of {bag['metadata_messages']}"
-    rows.append(("bag read completely", f"{'yes' if complete else 'NO'} ({counts})", "yes"))
+    rows.append(
+        ("bag read completely", f"{'yes' if complete else 'NO'} ({counts}; {bag['files']} file(s))", "yes")
+    )
     rows.append(
         (
             "lost chunks (published - recorded)",

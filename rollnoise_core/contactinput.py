@@ -107,6 +107,12 @@ class RoughnessInput:
             self._gain_ramp = None if done + n >= total else (g0, g1, done + n, total)
         return r * gains
 
+    def add_wheels(self, rough: np.ndarray) -> None:
+        """Add every wheelset's next wheel-roughness samples [m] to its row of ``rough``
+        (n_wheelsets, n): :meth:`wheels`; nothing for smooth wheels."""
+        if self._wheel is not None:
+            rough += self.wheels(rough.shape[1])
+
     def wheels(self, n: int) -> np.ndarray | None:
         """Every wheelset's next ``n`` wheel-roughness samples [m], (n_wheelsets, n); None for
         smooth wheels. Every stream advances whether its wheelset is stepped or not, so the

@@ -566,9 +566,7 @@ class Simulator:
         if n_w > 1:
             step = self._speed(self.scenario) / self.fs
             self._input.trailing(lead_rough, i0, step, self.offsets, rough, active)
-        wheel_rough = self._input.wheels(n)
-        if wheel_rough is not None:
-            rough += wheel_rough
+        self._input.add_wheels(rough)
         started = np.zeros(n_w) if self._seen is None else self._seen.started
         live = started if self._seen is None else started[self._seen.active != 0]
         if live.size and i0 < live.max() + self.ramp_n:

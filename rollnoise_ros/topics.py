@@ -247,3 +247,22 @@ def qos(kind: str):
         if dur == "transient_local"
         else DurabilityPolicy.VOLATILE,
     )
+
+
+def subscription_qos(endpoints, depth: int, keep_all: bool = False):
+    """Request QoS compatible with all offering publishers (rosbag2's rule): RELIABLE if all
+    are reliable, TRANSIENT_LOCAL if all are; KEEP_LAST(``depth``) or KEEP_ALL."""
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+    reliable = bool(endpoints) and all(
+        e.qos_profile.reliability == ReliabilityPolicy.RELIABLE for e in endpoints
+    )
+    transient = bool(endpoints) and all(
+        e.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for e in endpoints
+    )
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_ALL if keep_all else HistoryPolicy.KEEP_LAST,
+        depth=depth,
+        reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if transient else DurabilityPolicy.VOLATILE,
+    )

@@ -90,6 +90,34 @@ def add_parser(sub) -> None:
         "--out", default=None, help="bag directory to create (default bags/rollnoise_<UTC date_time>)"
     )
     sp.add_argument(
+        "--foxglove",
+        nargs="?",
+        type=int,
+        const=8765,
+        default=None,
+        metavar="PORT",
+        help="also serve every topic live over the Foxglove WebSocket protocol (default port 8765)",
+    )
+    sp.add_argument(
+        "--foxglove-host",
+        default="127.0.0.1",
+        help="address the live view binds to (default 127.0.0.1: this machine only)",
+    )
+    sp.add_argument(
+        "--max-bag-duration-s",
+        type=float,
+        default=0.0,
+        dest="max_bag_duration_s",
+        help="split the bag into MCAP files of at most this duration [s], as rosbag2 (default 0: one file)",
+    )
+    sp.add_argument(
+        "--max-bag-size-mb",
+        type=float,
+        default=0.0,
+        dest="max_bag_size_mb",
+        help="split the bag into MCAP files of about this size [MB] (default 0: no limit)",
+    )
+    sp.add_argument(
         "--pacing",
         default="realtime",
         choices=PACINGS,
@@ -175,6 +203,10 @@ def check_args(a) -> None:
     a.case = "stiff-300" if a.case is None and a.scenario is None else a.case
     a.train = "wheelset" if a.train is None and a.scenario is None else a.train
     validate.in_range("--rate-factor", a.rate_factor, 0.01, 1000.0)
+    validate.in_range("--max-bag-duration-s", a.max_bag_duration_s, 0.0, 1e7, "s")
+    if a.foxglove is not None:
+        validate.integer("--foxglove", a.foxglove, 0, 65535)
+    validate.in_range("--max-bag-size-mb", a.max_bag_size_mb, 0.0, 1e7, "MB")
     validate.integer("--nperseg", a.nperseg, 16, 1 << 22)
     a.scenario_obj = run_scenario(a)
     out = Path(a.out)
@@ -383,6 +415,7 @@ def cmd_up(a) -> int:
     rec_topics += [T.DETECTIONS_TOPIC] if a.detector else []
     detector_channels = (a.wild_channels + a.axlebox_channels) if a.detector else ()
     consumers = ("spectra", "detector") if a.detector else ("spectra",)
+    consumers += ("foxglove",) if a.foxglove is not None else ()
 
     stop_requested = []
 
@@ -408,6 +441,8 @@ def cmd_up(a) -> int:
                     "topics": rec_topics,
                     "discover_period": 0.2,
                     "summary_json": str(rec_json),
+                    "max_bag_duration_s": _f(a.max_bag_duration_s),
+                    "max_bag_size_mb": _f(a.max_bag_size_mb),
                 },
             ),
             a.verbose,
@@ -441,6 +476,9 @@ def cmd_up(a) -> int:
                 a.verbose,
                 text,
             )
+        if a.foxglove is not None:  # every topic of the namespace, /tf and /tf_static
+            fox = {"port": a.foxglove, "host": a.foxglove_host, "discover_period": 0.2}
+            children["foxglove"] = Child("foxglove", _node("foxglove", fox), a.verbose, text)
         sim_params = {"scenario_file": str(Path(a.scenario).resolve())} if a.scenario else {}
         if a.scenario is None:
             sim_params |= {"case": a.case, "train": a.train, "roughness_offset_db": _f(a.roughness_offset_db)}

@@ -22,6 +22,7 @@ __all__ = [
     "SERIALIZATION_FORMAT",
     "ROS_DISTRO",
     "TopicInfo",
+    "FileInfo",
     "build_metadata",
     "yaml_text",
     "write_metadata_file",
@@ -45,19 +46,42 @@ class TopicInfo:
     message_count: int = 0
 
 
+@dataclass
+class FileInfo:
+    """One MCAP file of a (split) bag: its name, first and last log time [ns], messages."""
+
+    path: str
+    start_ns: int = 0
+    end_ns: int = 0
+    message_count: int = 0
+
+    def entry(self) -> dict:
+        start = self.start_ns if self.message_count else 0
+        end = self.end_ns if self.message_count else 0
+        return {
+            "path": self.path,
+            "starting_time": {"nanoseconds_since_epoch": start},
+            "duration": {"nanoseconds": max(0, end - start)},
+            "message_count": self.message_count,
+        }
+
+
 def build_metadata(
-    file_name: str,
+    files: str | list[FileInfo],
     topics: list[TopicInfo],
     start_ns: int,
     end_ns: int,
     custom_data: dict[str, str] | None = None,
     ros_distro: str = ROS_DISTRO,
 ) -> dict:
-    """The ``rosbag2_bagfile_information`` mapping (metadata version 9)."""
+    """The ``rosbag2_bagfile_information`` mapping (metadata version 9) of a bag of ``files``
+    (their FileInfo, in order; or one file's name, holding every message)."""
     count = sum(t.message_count for t in topics)
     if count == 0:
         start_ns = end_ns = 0
     duration = max(0, end_ns - start_ns)
+    if isinstance(files, str):
+        files = [FileInfo(files, start_ns, end_ns, count)]
     return {
         "version": METADATA_VERSION,
         "storage_identifier": "mcap",
@@ -79,15 +103,8 @@ def build_metadata(
         ],
         "compression_format": "",
         "compression_mode": "",
-        "relative_file_paths": [file_name],
-        "files": [
-            {
-                "path": file_name,
-                "starting_time": {"nanoseconds_since_epoch": start_ns},
-                "duration": {"nanoseconds": duration},
-                "message_count": count,
-            }
-        ],
+        "relative_file_paths": [f.path for f in files],
+        "files": [f.entry() for f in files],
         "custom_data": dict(custom_data or {}),
         "ros_distro": ros_distro,
     }

@@ -27,6 +27,7 @@ from rollnoise_ros.bag.errors import (
 )
 from rollnoise_ros.bag.metadata import (
     METADATA_FILE,
+    FileInfo,
     TopicInfo,
     build_metadata,
     load_metadata,
@@ -55,10 +56,10 @@ class RecoverResult:
     unknown_channel_messages: int = 0  # intact messages whose channel record was lost
 
 
-def _find_mcap(p: Path) -> tuple[Path, Path, bool]:
-    """(directory, its one .mcap file, whether its metadata.yaml is broken) of a bag path."""
+def _find_mcaps(p: Path) -> tuple[Path, list[Path], bool]:
+    """(directory, its .mcap files in order, whether its metadata.yaml is broken) of a bag path."""
     if not p.is_dir():
-        return p.parent, p, False
+        return p.parent, [p], False
     meta_broken = False
     files: list[Path] = []
     if (p / METADATA_FILE).is_file():
@@ -76,13 +77,16 @@ def _find_mcap(p: Path) -> tuple[Path, Path, bool]:
             rel = meta.get("relative_file_paths") or []
             if isinstance(rel, list):
                 files = [p / r for r in rel if isinstance(r, str) and (p / r).is_file()]
-    if not files:
-        files = sorted(x for x in p.iterdir() if x.suffix == ".mcap")
+    if not files:  # a split bag's files in the order written: <name>_<i>.mcap
+        files = sorted((x for x in p.iterdir() if x.suffix == ".mcap"), key=_file_order)
     if not files:
         raise BagNotFound(f"nothing to recover: {p} has no .mcap file", p)
-    if len(files) > 1:
-        raise BagUnsupported(f"cannot recover {p}: it has {len(files)} .mcap files", p)
-    return p, files[0], meta_broken
+    return p, files, meta_broken
+
+
+def _file_order(path: Path) -> tuple:
+    stem, _, index = path.stem.rpartition("_")
+    return (stem, int(index)) if index.isdigit() else (path.stem, -1)
 
 
 def recover(
@@ -98,18 +102,61 @@ def recover(
     (``custom_data.recovered`` says what was dropped). The original is kept as
     ``<file>.orig`` unless ``backup`` is False. A bag in a foreign format (not MCAP, profile
     not ``ros2``, encoding not ``cdr``) is refused as :func:`open_bag` refuses it
-    (BagUnsupported); module docstring for the other errors.
+    (BagUnsupported); module docstring for the other errors. A split bag (several files) has
+    each file checked and, where damaged, rebuilt, and metadata.yaml rewritten for all of them.
     """
-    from mcap.records import Channel, Header, Message, Schema
-
     p = Path(path)
     if not p.exists():
         raise BagNotFound(f"bag path does not exist: {p}", p)
-    directory, mcap_file, meta_broken = _find_mcap(p)
+    directory, files, meta_broken = _find_mcaps(p)
     try:
         fileio.check_output("bag directory", directory, directory=True)
     except ValueError as exc:  # its one line names the directory and the reason
         raise BagAccessError(f"cannot recover {p}: {exc}", directory) from None
+    if len(files) == 1:
+        return _recover_file(directory, files[0], meta_broken, backup, chunk_size, True)
+    results = [_recover_file(directory, f, False, backup, chunk_size, False) for f in files]
+    infos, topics = [], {}
+    for r in results:
+        b = open_bag(r.mcap_file)
+        infos.append(FileInfo(r.mcap_file.name, b.start_ns, b.end_ns, b.message_count))
+        for t in b.topics.values():
+            if t.name in topics:
+                topics[t.name].message_count += t.message_count
+            else:
+                topics[t.name] = t
+    counted = [i for i in infos if i.message_count]
+    start = min((i.start_ns for i in counted), default=0)
+    end = max((i.end_ns for i in counted), default=0)
+    rebuilt = [r.mcap_file.name for r in results if not r.already_complete]
+    note = f"rollnoise-bag recover: {len(files)} files" + (
+        f", rebuilt {', '.join(rebuilt)}" if rebuilt else ""
+    )
+    write_metadata_file(
+        directory, build_metadata(infos, list(topics.values()), start, end, {"recovered": note})
+    )
+    last = results[-1]
+    return RecoverResult(
+        directory,
+        last.mcap_file,
+        sum(r.message_count for r in results),
+        sum(r.chunks for r in results),
+        sum(r.dropped_bytes for r in results),
+        not rebuilt and not meta_broken and (directory / METADATA_FILE).is_file(),
+        last.backup,
+        last.damage,
+        True,
+        sum(r.unknown_channel_messages for r in results),
+    )
+
+
+def _recover_file(
+    directory: Path, mcap_file: Path, meta_broken: bool, backup: bool, chunk_size: int, own_meta: bool
+):
+    """:func:`recover` of one file; ``own_meta``: the bag is this file alone, so metadata.yaml
+    is written for it (else the caller writes it for all)."""
+    from mcap.records import Channel, Header, Message, Schema
+
     state = mcap_state(mcap_file)
     if state == "foreign":
         raise BagUnsupported(f"not a rosbag2/MCAP bag: {mcap_file} is not an MCAP file", mcap_file)
@@ -132,7 +179,7 @@ def recover(
     has_meta = (directory / METADATA_FILE).is_file() and not meta_broken
     if damage.ok:
         rebuilt = False
-        if not has_meta:
+        if not has_meta and own_meta:
             r = open_bag(mcap_file)
             info = build_metadata(
                 mcap_file.name,
@@ -235,7 +282,8 @@ def recover(
             os.replace(mcap_file, bak)
     if bak is None and final != mcap_file:
         mcap_file.unlink()
-    write_metadata_file(directory, info)
+    if own_meta:
+        write_metadata_file(directory, info)
     return RecoverResult(
         directory, final, kept, damage.chunks, damage.trailing_bytes, False, bak, damage, True, unknown
     )

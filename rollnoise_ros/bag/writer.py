@@ -16,6 +16,12 @@ written (:class:`OsFile`, no user-space buffer), a chunk is emitted when it reac
 a SIGKILL everything up to the last completed chunk is on disk, and
 :func:`rollnoise_ros.bag.recover` makes a complete bag of it. Only metadata.yaml, written
 whole at :meth:`BagWriter.close`, goes through :func:`rollnoise_core.fileio.atomic_path`.
+
+Splits (``max_duration_s``, ``max_size_mb``, as rosbag2's ``--max-bag-duration`` and
+``--max-bag-size``): the writer closes its MCAP file (summary, indexes) and goes on in
+``<name>_<i+1>.mcap`` once a file spans the duration or holds the size; metadata.yaml lists
+every file. Each file is a complete MCAP of its own, and the mcap Writer's in-memory index
+(about 1.15 KB per chunk) starts anew with each, so a long recording's memory stays bounded.
 """
 
 from __future__ import annotations
@@ -26,6 +32,7 @@ from pathlib import Path
 from rollnoise_ros.bag.errors import BagAccessError, BagExists
 from rollnoise_ros.bag.metadata import (
     SERIALIZATION_FORMAT,
+    FileInfo,
     TopicInfo,
     build_metadata,
     message_definition,
@@ -112,6 +119,8 @@ class BagWriter:
         chunk_size: int = DEFAULT_CHUNK_SIZE,
         custom_data: dict[str, str] | None = None,
         library: str = "rollnoise_ros",
+        max_duration_s: float = 0.0,
+        max_size_mb: float = 0.0,
     ):
         self.path = Path(path)
         if self.path.exists():
@@ -126,22 +135,69 @@ class BagWriter:
                 raise BagAccessError(
                     f"cannot create bag directory {self.path}: {exc.strerror}", self.path
                 ) from None
-        self.file_name = f"{self.path.name}_0.mcap"
-        try:
-            self._file = OsFile(self.path / self.file_name)
-        except OSError as exc:
-            raise BagAccessError(
-                f"cannot create {self.path / self.file_name}: {exc.strerror}", self.path / self.file_name
-            ) from None
-        self._writer = mcap_writer(self._file, int(chunk_size))
-        self._writer.start(profile="ros2", library=library)
+        self._chunk_size, self._library = int(chunk_size), library
+        self._max_ns = int(max_duration_s * 1e9) if max_duration_s > 0 else 0
+        self._max_bytes = int(max_size_mb * 1e6) if max_size_mb > 0 else 0
         self.custom_data = dict(custom_data or {})
         self.topics: dict[str, TopicInfo] = {}
         self._channel: dict[str, int] = {}
         self._schemas: dict[str, int] = {}
+        self._specs: dict[str, tuple] = {}  # topic -> (msg_type, encoding, text, channel metadata)
+        self.files: list[FileInfo] = []  # every file, the last one open
         self.start_ns: int | None = None
         self.end_ns = 0
         self.closed = False
+        self._open_file()
+
+    @property
+    def file_name(self) -> str:
+        """The file being written."""
+        return self.files[-1].path
+
+    def _open_file(self) -> None:
+        """Start ``<name>_<i>.mcap`` and register every known schema and channel in it."""
+        name = f"{self.path.name}_{len(self.files)}.mcap"
+        try:
+            self._file = OsFile(self.path / name)
+        except OSError as exc:
+            raise BagAccessError(
+                f"cannot create {self.path / name}: {exc.strerror}", self.path / name
+            ) from None
+        self.files.append(FileInfo(name))
+        self._writer = mcap_writer(self._file, self._chunk_size)
+        self._writer.start(profile="ros2", library=self._library)
+        self._schemas.clear()
+        for topic, spec in self._specs.items():
+            self._register(topic, *spec)
+
+    def _register(self, topic: str, msg_type: str, enc: str, text: str, metadata: dict) -> int:
+        if msg_type not in self._schemas:
+            self._schemas[msg_type] = self._writer.register_schema(
+                name=msg_type, encoding=enc, data=text.encode("utf-8")
+            )
+        cid = self._channel[topic] = self._writer.register_channel(
+            topic=topic,
+            message_encoding=SERIALIZATION_FORMAT,
+            schema_id=self._schemas[msg_type],
+            metadata=metadata,
+        )
+        return cid
+
+    def _finish_file(self) -> None:
+        """The summary and the rosbag2 metadata record of the open file; to the disk."""
+        self._writer.add_metadata("rosbag2", {"serialized_metadata": yaml_text(self.metadata())})
+        self._writer.finish()
+        self._file.fsync()
+        self._file.close()
+
+    def _split_due(self, log_time_ns: int) -> bool:
+        f = self.files[-1]
+        if not f.message_count:
+            return False
+        return bool(
+            (self._max_ns and log_time_ns - f.start_ns >= self._max_ns)
+            or (self._max_bytes and self._file.tell() >= self._max_bytes)
+        )
 
     # -- topics and messages
     def add_topic(
@@ -155,32 +211,26 @@ class BagWriter:
         """Register a topic; returns its channel id. ``definition`` = (encoding, text)."""
         if name in self._channel:
             return self._channel[name]
-        if msg_type not in self._schemas:
-            enc, text = definition if definition is not None else message_definition(msg_type)
-            self._schemas[msg_type] = self._writer.register_schema(
-                name=msg_type, encoding=enc, data=text.encode("utf-8")
-            )
+        enc, text = definition if definition is not None else message_definition(msg_type)
         info = TopicInfo(
             name, msg_type, parse_qos_profiles(list(offered_qos_profiles or [])), type_description_hash
         )
-        cid = self._writer.register_channel(
-            topic=name,
-            message_encoding=SERIALIZATION_FORMAT,
-            schema_id=self._schemas[msg_type],
-            metadata={
-                "offered_qos_profiles": dump_qos_profiles(info.offered_qos_profiles),
-                "topic_type_hash": type_description_hash,
-            },
-        )
+        metadata = {
+            "offered_qos_profiles": dump_qos_profiles(info.offered_qos_profiles),
+            "topic_type_hash": type_description_hash,
+        }
+        self._specs[name] = (msg_type, enc, text, metadata)
         self.topics[name] = info
-        self._channel[name] = cid
-        return cid
+        return self._register(name, msg_type, enc, text, metadata)
 
     def write(
         self, topic: str, data: bytes, log_time_ns: int, publish_time_ns: int | None = None, sequence: int = 0
     ) -> None:
-        cid = self._channel[topic]
         log_time_ns = int(log_time_ns)
+        if self._split_due(log_time_ns):
+            self._finish_file()
+            self._open_file()
+        cid = self._channel[topic]
         self._writer.add_message(
             channel_id=cid,
             log_time=log_time_ns,
@@ -192,6 +242,11 @@ class BagWriter:
         if self.start_ns is None or log_time_ns < self.start_ns:
             self.start_ns = log_time_ns
         self.end_ns = max(self.end_ns, log_time_ns)
+        f = self.files[-1]
+        if not f.message_count or log_time_ns < f.start_ns:
+            f.start_ns = log_time_ns
+        f.end_ns = max(f.end_ns, log_time_ns)
+        f.message_count += 1
 
     @property
     def message_count(self) -> int:
@@ -204,7 +259,7 @@ class BagWriter:
 
     def metadata(self) -> dict:
         return build_metadata(
-            self.file_name,
+            list(self.files),
             list(self.topics.values()),
             self.start_ns or 0,
             self.end_ns,
@@ -215,11 +270,8 @@ class BagWriter:
         """Write the summary (indexes, statistics), the rosbag2 metadata record and metadata.yaml."""
         if self.closed:
             return self.metadata()
+        self._finish_file()
         info = self.metadata()
-        self._writer.add_metadata("rosbag2", {"serialized_metadata": yaml_text(info)})
-        self._writer.finish()
-        self._file.fsync()
-        self._file.close()
         write_metadata_file(self.path, info)
         self.closed = True
         return info

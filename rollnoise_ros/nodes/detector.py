@@ -40,6 +40,7 @@ from rollnoise_ros.convert import detection_to_msg, msg_to_arrays, sample_time_n
 from rollnoise_ros.nodes.base import RollnoiseNode, Status, UsageError, run  # noqa: E402
 from rollnoise_ros.params import Param  # noqa: E402
 from rollnoise_ros.stats import Intake  # noqa: E402
+from rollnoise_ros.watchdog import FeedWatchdog  # noqa: E402
 
 DETECTIONS_KEPT = 100000  # detections listed in summary_json (all are counted)
 _MEASURED = re.compile(r"measured/[A-Za-z][A-Za-z0-9_]*")
@@ -139,8 +140,12 @@ class DetectorNode(RollnoiseNode):
         self.pub = self.create_publisher(Detection, T.DETECTIONS_TOPIC, T.qos("events"))
         chunk_qos = T.qos("chunk_consumer")
         chunk_qos.depth = p["queue_depth"]
+        self.watchdog = FeedWatchdog(self, self.publish_diagnostics)
         for name in self.names:
-            self.create_subscription(VibrationChunk, name, self._on_chunk_for(name), chunk_qos)
+            self.watchdog.subscribe(
+                name,
+                lambda n=name: self.create_subscription(VibrationChunk, n, self._on_chunk_for(n), chunk_qos),
+            )
         self.create_subscription(ScenarioMsg, T.SCENARIO_TOPIC, self._on_scenario, T.qos("scenario"))
         self.get_logger().info(
             f"monitoring {', '.join(self.names)}"
@@ -197,6 +202,7 @@ class DetectorNode(RollnoiseNode):
                 return
             now = time.time_ns()
             self.received += 1
+            self.watchdog.arrived(name)
             self.intake.add(name, None, info.get("received_timestamp") or now, now)
             try:
                 c = msg_to_arrays(msg)
@@ -251,19 +257,22 @@ class DetectorNode(RollnoiseNode):
         }
 
     def diagnostics(self) -> list[Status]:
+        return [self._monitoring_status(), self.watchdog.status()]
+
+    def _monitoring_status(self) -> Status:
         v = self._values()
         _, lag = self.intake.window()
         v["lag_max_s_last_second"] = f"{lag:.3f}"
         if self.error:
-            return [Status("monitoring", "error", self.error, v)]
+            return Status("monitoring", "error", self.error, v)
         problems = [f"{v['gaps']} gap(s) in the input"] if v["gaps"] else []
         problems += [f"{self.dropped} chunk(s) dropped before the scenario"] if self.dropped else []
         problems += [f"behind: callbacks {lag:.1f} s after the reception"] if lag > T.BEHIND_S else []
         if problems:
-            return [Status("monitoring", "warn", "; ".join(problems), v)]
+            return Status("monitoring", "warn", "; ".join(problems), v)
         if self.monitor is None:
-            return [Status("monitoring", "ok", "waiting for the scenario", v)]
-        return [Status("monitoring", "ok", f"{v['detections']} detection(s)", v)]
+            return Status("monitoring", "ok", "waiting for the scenario", v)
+        return Status("monitoring", "ok", f"{v['detections']} detection(s)", v)
 
     def finish(self):
         v = self._values()

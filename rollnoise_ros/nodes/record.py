@@ -43,30 +43,13 @@ import threading  # noqa: E402
 import time  # noqa: E402
 from datetime import datetime, timezone  # noqa: E402
 
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
-
 from rollnoise_ros import topics as T  # noqa: E402
 from rollnoise_ros.bag import DEFAULT_CHUNK_SIZE, BagWriter, message_definition, qos_to_dict  # noqa: E402
 from rollnoise_ros.nodes.base import RollnoiseNode, Status, import_message_class, run  # noqa: E402
 from rollnoise_ros.params import Param  # noqa: E402
 from rollnoise_ros.stats import Intake  # noqa: E402
 from rollnoise_ros.topics import BEHIND_S, CONSUMER_DEPTH  # noqa: E402
-
-
-def subscription_qos(endpoints, depth: int, keep_all: bool = False) -> QoSProfile:
-    """Request QoS compatible with all offering publishers (rosbag2's rule)."""
-    reliable = bool(endpoints) and all(
-        e.qos_profile.reliability == ReliabilityPolicy.RELIABLE for e in endpoints
-    )
-    transient = bool(endpoints) and all(
-        e.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for e in endpoints
-    )
-    return QoSProfile(
-        history=HistoryPolicy.KEEP_ALL if keep_all else HistoryPolicy.KEEP_LAST,
-        depth=depth,
-        reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
-        durability=DurabilityPolicy.TRANSIENT_LOCAL if transient else DurabilityPolicy.VOLATILE,
-    )
+from rollnoise_ros.watchdog import FeedWatchdog  # noqa: E402
 
 
 def default_output() -> str:
@@ -128,6 +111,24 @@ class Recorder(RollnoiseNode):
             hi=100000,
             unit="messages",
         ),
+        Param(
+            "max_bag_duration_s",
+            0.0,
+            "Split the bag: a new MCAP file once one spans this time (rosbag2's --max-bag-duration); "
+            "0 = one file",
+            lo=0.0,
+            hi=1e7,
+            unit="s",
+        ),
+        Param(
+            "max_bag_size_mb",
+            0.0,
+            "Split the bag: a new MCAP file once one holds this much (rosbag2's --max-bag-size); "
+            "0 = no limit",
+            lo=0.0,
+            hi=1e7,
+            unit="MB",
+        ),
         Param("duration", 0.0, "Stop after this time; 0 = until SIGINT/SIGTERM", lo=0.0, hi=1e7, unit="s"),
         Param("max_messages", 0, "Stop after this many messages; 0 = unlimited", lo=0, hi=2**62),
         Param(
@@ -147,9 +148,12 @@ class Recorder(RollnoiseNode):
     def setup(self):
         out = self.p["output"] or default_output()
         self.check_output("output", out, directory=True)
+        self.watchdog = FeedWatchdog(self, self.publish_diagnostics)
         self.writer = BagWriter(
             out,
             chunk_size=self.p["chunk_size"],
+            max_duration_s=self.p["max_bag_duration_s"],
+            max_size_mb=self.p["max_bag_size_mb"],
             custom_data={
                 "recorder": "rollnoise_ros.nodes.record",
                 "log_time": "receive time (system clock, ns); publish_time = source timestamp",
@@ -229,12 +233,12 @@ class Recorder(RollnoiseNode):
                 type_hash = ""
             self.writer.add_topic(name, msg_type, qos_list, type_hash, message_definition(msg_type))
             self.intake.publishers(name, len(pubs))
-            self._subs[name] = self.create_subscription(
-                cls,
+            qos = T.subscription_qos(pubs, self.p["queue_depth"], self.p["history"] == "keep_all")
+            self._subs[name] = self.watchdog.subscribe(
                 name,
-                self._callback_for(name),
-                subscription_qos(pubs, self.p["queue_depth"], self.p["history"] == "keep_all"),
-                raw=True,
+                lambda c=cls, n=name, q=qos: self.create_subscription(
+                    c, n, self._callback_for(n), q, raw=True
+                ),
             )
             self.get_logger().info(f"recording {name} [{msg_type}] from {len(pubs)} publisher(s)")
 
@@ -260,6 +264,7 @@ class Recorder(RollnoiseNode):
                     return
                 seq = info.get("publication_sequence_number") or 0
                 writer.write(topic, raw, recv, info.get("source_timestamp") or recv, seq)
+                self.watchdog.arrived(topic)
                 lost = intake.add(topic, seq, recv, now)
                 if lost:
                     self.get_logger().warning(
@@ -313,7 +318,7 @@ class Recorder(RollnoiseNode):
         }
         for name, t in self.intake.topics.items():
             values[f"{name}.lost"] = t.lost if t.single_publisher else "not counted (several publishers)"
-        return [Status("bag", level, message, values)]
+        return [Status("bag", level, message, values), self.watchdog.status()]
 
     def _check_duration(self):
         if time.monotonic() - self._t0 >= self.p["duration"]:
@@ -338,7 +343,10 @@ class Recorder(RollnoiseNode):
             + (f"; {lost} message(s) lost (publisher sequence gaps)" if lost else "")
             + f"; max lag {self.intake.lag_max_s:.3f} s"
         )
-        self.write_summary({"bag": self.output, "messages": info["message_count"], **self.intake.summary()})
+        resub = {"resubscriptions": self.watchdog.resubscriptions, "files": len(self.writer.files)}
+        self.write_summary(
+            {"bag": self.output, "messages": info["message_count"], **self.intake.summary(), **resub}
+        )
 
 
 def main(argv=None) -> int:

@@ -79,6 +79,7 @@ from rollnoise_ros.convert import (  # noqa: E402
 from rollnoise_ros.nodes.base import RollnoiseNode, Status, UsageError, run  # noqa: E402
 from rollnoise_ros.simulation import PARAMS, SimulatorRun  # noqa: E402
 from rollnoise_ros.streamer import Streamer  # noqa: E402
+from rollnoise_ros.watchdog import published_status  # noqa: E402
 
 FINAL_ACK_TIMEOUT_S = 5.0  # end of duration_s: subscribers get everything
 STOPPED_ACK_TIMEOUT_S = 1.0  # stopped by SIGINT/SIGTERM
@@ -310,7 +311,10 @@ class SimulatorNode(RollnoiseNode):
         return self.sim_run.summary(percentiles)
 
     def diagnostics(self) -> list[Status]:
-        return [Status("pacing", *self.sim_run.status())]
+        r = self.sim_run
+        sent = {pub.topic_name: n for pub, n in zip(self.pubs, r.sent, strict=True)}
+        left = None if r.n_chunks_total is None else max(0, r.n_chunks_total - min(r.sent, default=0))
+        return [Status("pacing", *r.status()), published_status(sent, left)]
 
     def finish(self):
         self.request_stop()

@@ -38,6 +38,7 @@ from rollnoise_ros.convert import msg_to_arrays, sample_time_ns, spectra_to_msgs
 from rollnoise_ros.nodes.base import RollnoiseNode, Status, UsageError, run  # noqa: E402
 from rollnoise_ros.params import Param  # noqa: E402
 from rollnoise_ros.stats import Intake  # noqa: E402
+from rollnoise_ros.watchdog import FeedWatchdog  # noqa: E402
 
 FD_MODELS = ("paper", "extended")
 GAP_LOG_MAX = 100  # gaps listed in summary_json (all are counted)
@@ -152,8 +153,12 @@ class SpectraNode(RollnoiseNode):
         self.pub = self.create_publisher(Spectrum, T.SPECTRA_TOPIC, spectra_qos)
         chunk_qos = T.qos("chunk_consumer")
         chunk_qos.depth = p["queue_depth"]
+        self.watchdog = FeedWatchdog(self, self.publish_diagnostics)
         for name in p["channels"]:
-            self.create_subscription(VibrationChunk, name, self._on_chunk_for(name), chunk_qos)
+            self.watchdog.subscribe(
+                name,
+                lambda n=name: self.create_subscription(VibrationChunk, n, self._on_chunk_for(n), chunk_qos),
+            )
         self.create_subscription(ScenarioMsg, T.SCENARIO_TOPIC, self._on_scenario, T.qos("scenario"))
         self.create_timer(p["publish_period"], self._publish)
         self.get_logger().info(
@@ -194,6 +199,7 @@ class SpectraNode(RollnoiseNode):
                 self.done = True
                 return
             self.received += 1
+            self.watchdog.arrived(topic)
             self.intake.add(topic, None, recv, now)
             try:
                 c = msg_to_arrays(msg)
@@ -272,7 +278,7 @@ class SpectraNode(RollnoiseNode):
             values[f"{name}.averages"] = ch.count
             values[f"{name}.gaps"] = ch.gaps
             values[f"{name}.restarts"] = ch.restarts
-        return [Status("averaging", level, message, values)]
+        return [Status("averaging", level, message, values), self.watchdog.status()]
 
     def finish(self):
         self._publish()  # the state after the drain
@@ -284,6 +290,7 @@ class SpectraNode(RollnoiseNode):
                     "chunks_received": self.received,
                     "gaps": self.book.gaps,
                     "lost_chunks": self.lost_chunks,
+                    "resubscriptions": self.watchdog.resubscriptions,
                     "lag_max_s": self.intake.lag_max_s,
                     "gap_log": [{"channel": c, "expected": e, "got": g} for c, e, g in self.gap_log],
                     "scenario": scen.name if scen else None,

@@ -34,7 +34,7 @@ def test_stopped_consumers_report_what_they_lost(tmp_path, procs):
     )
     up.wait_for(r"\[simulator\].*streaming", 90)
     pids = node_pids(up.p.pid)
-    warns = {}
+    warns, errors = {}, {}
     with H.RosNode("test_backlog") as rn:
         heard = set()
 
@@ -43,6 +43,8 @@ def test_stopped_consumers_report_what_they_lost(tmp_path, procs):
                 heard.add(st.name.split(":")[0])
                 if st.level == DiagnosticStatus.WARN:
                     warns.setdefault(st.name, st.message)
+                elif st.level == DiagnosticStatus.ERROR:
+                    errors.setdefault(st.name, st.message)
 
         rn.node.create_subscription(DiagnosticArray, T.DIAGNOSTICS_TOPIC, on_diag, T.qos("diagnostics"))
         # the WARN of a loss is sent once: this subscription must have matched both consumers'
@@ -82,4 +84,8 @@ def test_stopped_consumers_report_what_they_lost(tmp_path, procs):
     else:  # the spectra node counted exactly what it did not receive, from first_sample_index
         assert s["spectra_lost_chunks"] == len(in_bag) * published - s["spectra_chunks"] > 3 * 20
     assert 2 - cut_off <= s["consumers_behind"] <= 2  # a cut-off consumer may still show its lag
+    for name in ("record", "spectra"):  # a feed watchdog's resubscription was reported at ERROR
+        if s[f"{name}_resubscriptions"]:
+            said = ("subscription recreated", "receiving nothing")
+            assert f"{name}: feeds" in errors or any(w in text for w in said), (errors, text[-2000:])
     assert f"consumers       {s['consumers_behind']} fell behind" in text

@@ -531,3 +531,65 @@ def test_writer_refusals_and_errors_pickle(tmp_path):
     assert type(again) is BagExists and str(again) == str(e.value) and again.path == bag
     for cls in (BagNotFound, BagUnsupported, BagMetadataError, BagDamaged, BagTruncated, BagExists):
         assert issubclass(cls, BagError)
+
+
+def _split_bag(path: Path, n=60, **split) -> BagWriter:
+    """60 messages 1 ms apart on two topics, split as given."""
+    w = BagWriter(path, chunk_size=8192, **split)
+    for t in ("/rollnoise/a", "/rollnoise/b"):
+        w.add_topic(t, VC, QOS, "RIHS01_" + "0" * 64)
+    for i in range(n):
+        w.write(
+            ("/rollnoise/a", "/rollnoise/b")[i % 2], payload(i), 10**18 + i * 10**6, 10**18 + i * 10**6 - 500
+        )
+    return w
+
+
+@pytest.mark.parametrize("split, files", [({"max_duration_s": 0.02}, 3), ({"max_size_mb": 0.05}, 4)])
+def test_split_bag_is_one_bag_of_several_complete_files(tmp_path, split, files):
+    """By duration (20 ms of 60 ms: 3 files) or by size (3 KB messages, a new file at 50 kB):
+    every file a complete MCAP with its own summary, metadata.yaml lists them in order with
+    their own counts and times, and rosbags and open_bag read the whole as one bag."""
+    from mcap.reader import make_reader
+    from rosbags.rosbag2 import Reader
+
+    bag = tmp_path / "s"
+    _split_bag(bag, **split).close()
+    names = [f"s_{i}.mcap" for i in range(files)]
+    assert sorted(p.name for p in bag.iterdir()) == sorted([*names, "metadata.yaml"])
+    info = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert info["relative_file_paths"] == names and info["message_count"] == 60
+    per_file = []
+    for name, entry in zip(names, info["files"], strict=True):
+        with open(bag / name, "rb") as fh:
+            summary = make_reader(fh).get_summary()
+        assert summary is not None and summary.statistics.message_count == entry["message_count"] > 0
+        assert entry["starting_time"]["nanoseconds_since_epoch"] == summary.statistics.message_start_time
+        per_file.append(entry["message_count"])
+        if "max_size_mb" in split:
+            assert (bag / name).stat().st_size < 0.05e6 + 3 * 8192
+    assert sum(per_file) == 60
+    r = open_bag(bag)
+    assert r.message_count == 60 and [m.data for m in r.messages()] == [payload(i) for i in range(60)]
+    with Reader(bag) as rr:
+        assert [raw for _, _, raw in rr.messages()] == [payload(i) for i in range(60)]
+    assert not verify(bag) or all(d.ok for d in verify(bag))
+
+
+def test_recover_a_split_bag_killed_in_its_last_file(tmp_path):
+    """A split recording killed while writing its third file: no metadata.yaml, the last file
+    without a summary. Recover keeps the complete files as they are, rebuilds the last from its
+    complete chunks and writes metadata.yaml for all three."""
+    bag = tmp_path / "k"
+    w = _split_bag(bag, max_duration_s=0.02)
+    w.flush()  # what the recorder's timer does; then the process dies
+    for f in bag.glob("*.mcap"):
+        assert f.stat().st_size > 0
+    assert not (bag / "metadata.yaml").exists()
+    first = (bag / "k_0.mcap").read_bytes()
+    res = recover(bag, backup=False)
+    assert (bag / "k_0.mcap").read_bytes() == first  # complete: left alone
+    r = open_bag(bag)
+    assert [p.name for p in r.mcap_files] == ["k_0.mcap", "k_1.mcap", "k_2.mcap"]
+    assert r.message_count == res.message_count == 60  # every message was flushed before the kill
+    assert [m.data for m in r.messages()] == [payload(i) for i in range(60)]

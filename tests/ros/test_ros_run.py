@@ -13,7 +13,7 @@ import pytest
 import ros_helpers as H
 
 # Executables installed to lib/rollnoise_ros/.
-EXECUTABLES = ["detector", "record", "replay", "simulator", "spectra"]
+EXECUTABLES = ["detector", "foxglove", "record", "replay", "simulator", "spectra"]
 
 
 def test_ament_index_and_package_xml():
@@ -53,6 +53,7 @@ def test_executables_resolve_like_ros2_run():
         ("simulator", "pacing"),
         ("spectra", "nperseg"),
         ("detector", "wild_channels"),
+        ("foxglove", "message_backlog_size"),
     ):
         r = __import__("subprocess").run(
             [H.ros2run_resolve("rollnoise_ros", exe), "--help"], capture_output=True, text=True, timeout=60
