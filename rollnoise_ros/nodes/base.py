@@ -50,7 +50,6 @@ import re
 import signal
 import sys
 import tempfile
-import threading
 import time
 from collections.abc import Sequence
 from typing import Any, NamedTuple
@@ -68,8 +67,6 @@ from rollnoise_ros.report import write_json
 DRAIN_IDLE_S = 0.15  # drain ends after this long without a new message
 DRAIN_LIMIT_S = 3.0  # ... or after this long in total
 DIAGNOSTICS_PERIOD_S = 1.0
-SPIN_S = 0.1  # run(): the longest wait of one spin_once
-STUCK_S = 3.0  # a spin_once that has not returned after this much running time is stuck
 _LEVELS = {"ok": DiagnosticStatus.OK, "warn": DiagnosticStatus.WARN, "error": DiagnosticStatus.ERROR}
 
 
@@ -111,8 +108,6 @@ class RollnoiseNode(Node):
                 self.check_output("summary_json", self.p["summary_json"])
             self.diag_pub = self.create_publisher(DiagnosticArray, T.DIAGNOSTICS_TOPIC, T.qos("diagnostics"))
             self.setup()
-            self.executor_restarts = 0  # wakes of a stuck executor (_SpinWatch)
-            self.ticks = 0  # runs of the diagnostics timer (_SpinWatch watches them)
             self.create_timer(DIAGNOSTICS_PERIOD_S, self.publish_diagnostics)
         except Exception:
             self.destroy_node()
@@ -163,24 +158,7 @@ class RollnoiseNode(Node):
                 self.say(f"cannot write summary_json {path!r}: {exc.strerror}", error=True)
                 self.exit_code = 1
 
-    def report_stalled_executor(self, stuck_s: float) -> None:
-        """From :class:`_SpinWatch`'s thread: ERROR on /diagnostics and the log."""
-        text = (
-            f"the executor ran no callback and no timer for {stuck_s:.1f} s while spinning; "
-            "a new executor takes over"
-        )
-        self.executor_restarts += 1
-        self.get_logger().error(text)
-        arr = DiagnosticArray()
-        arr.header.stamp = self.get_clock().now().to_msg()
-        st = DiagnosticStatus(name=f"{self.PROG}: executor", message=text, level=_LEVELS["error"])
-        st.hardware_id = self.get_fully_qualified_name()
-        st.values = [KeyValue(key="executor_restarts", value=str(self.executor_restarts))]
-        arr.status.append(st)
-        self.diag_pub.publish(arr)
-
     def publish_diagnostics(self) -> None:
-        self.ticks += 1
         arr = DiagnosticArray()
         arr.header.stamp = self.get_clock().now().to_msg()
         for s in self.diagnostics():
@@ -190,39 +168,6 @@ class RollnoiseNode(Node):
             st.values = [KeyValue(key=k, value=_diag_value(v)) for k, v in s.values.items()]
             arr.status.append(st)
         self.diag_pub.publish(arr)
-
-
-class _SpinWatch(threading.Thread):
-    """Watches :func:`run`'s loop from a thread of its own. Measured after a SIGSTOP of a
-    consumer (2 of 12 backlog runs): ``spin_once(timeout_sec=0.1)`` went on returning, but no
-    callback and no timer ran any more, so the node received and reported nothing. When the
-    1 Hz diagnostics timer has not run for STUCK_S of this thread's own running time (a
-    stopped process stops it too) while the node is spinning, it reports the stall at ERROR
-    (RollnoiseNode.report_stalled_executor), and :func:`run` replaces the executor."""
-
-    def __init__(self, node, executor):
-        super().__init__(name="rollnoise-spin-watch", daemon=True)
-        self.node, self.executor, self.done, self.replace = node, executor, False, False
-        self.start()
-
-    def run(self) -> None:
-        last, still = -1, 0.0
-        while not self.done:
-            time.sleep(SPIN_S * 5)
-            if self.done:
-                return
-            if self.node.ticks != last:
-                last, still = self.node.ticks, 0.0
-                continue
-            still += SPIN_S * 5
-            if still >= STUCK_S:
-                try:
-                    self.node.report_stalled_executor(still)
-                    self.replace = True
-                    self.executor.wake()
-                except Exception:  # the node is being destroyed
-                    return
-                still = 0.0
 
 
 def _diag_value(v) -> str:
@@ -469,16 +414,9 @@ def run(node_class: type[RollnoiseNode], argv=None) -> int:
             on_signal(stop[0], None)
         executor = node.make_executor() or SingleThreadedExecutor()
         executor.add_node(node)
-        watch = _SpinWatch(node, executor)
         try:
             while rclpy.ok() and not node.done and not stop:
-                executor.spin_once(timeout_sec=SPIN_S)
-                if watch.replace:  # stuck (_SpinWatch): a new executor and wait set
-                    watch.replace = False
-                    executor.remove_node(node)
-                    executor = watch.executor = node.make_executor() or SingleThreadedExecutor()
-                    executor.add_node(node)
-            watch.done = True
+                executor.spin_once(timeout_sec=0.1)
             if stop and rclpy.ok() and node.received is not None:
                 drain(executor, node)
         except (KeyboardInterrupt, ExternalShutdownException):
