@@ -15,7 +15,8 @@ pad loss factor          0.25                        rolland reference case [pub
 half-sleeper mass        162 kg                      rolland reference case [published], §2.2
 ballast                  50 MN/m, loss factor 1.0    rolland reference case [published], §2.2
 sleeper spacing          0.545 m                     chosen so that the model's own pinned-pinned
-                                                     frequency is 1246 Hz (paper: ~1250 Hz)
+                                                     frequency was 1246 Hz (paper: ~1250 Hz); with
+                                                     the rail's static modulus nominal 1274 Hz
                                                      [derived], §2.8
 wheel                    R 0.46 m, 600 kg, modes     rolland / fork [published]; the modes are
                                                      ESTIMATES [estimate], §4.2
