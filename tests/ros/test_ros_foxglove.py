@@ -51,10 +51,11 @@ def test_a_foxglove_client_gets_every_channel_bit_for_bit_as_recorded(tmp_path, 
         cwd=JS, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
     )  # fmt: skip
     try:
+        assert client.stdout.readline().strip() == "open"  # connected before the stream starts
         sim = procs.start(
             H.node_cmd(
                 "simulator",
-                duration_s=3.0,
+                duration_s=4.0,
                 pacing="realtime",
                 wait_for_subscribers=2,  # the recorder and the live view on every chunk topic
                 wait_for_tf_subscribers=2,

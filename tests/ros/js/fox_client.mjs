@@ -31,6 +31,7 @@ function finish(code, error) {
 const ws = new WebSocket(url, [subprotocol]);
 ws.binaryType = "arraybuffer";
 const client = new FoxgloveClient({ ws });
+client.on("open", () => console.log("open"));
 client.on("error", (e) => finish(2, String(e && e.message ? e.message : e)));
 client.on("close", () => finish(3, "closed by the server"));
 process.on("SIGTERM", () => finish(0));
