@@ -125,7 +125,7 @@ def test_up_with_a_defect_runs_the_detector_and_scores_it(tmp_path, procs):
             "--duration",
             1.6,
             "--pacing",
-            "max",
+            "realtime",  # at max the detector could publish before the recorder matched its topic
             "--out",
             out,
             "--json",
