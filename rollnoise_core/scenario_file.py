@@ -57,12 +57,10 @@ class ScenarioFileError(ValueError):
 
 
 def _keys(where: str, data, allowed) -> dict:
-    if not isinstance(data, dict):
-        raise ScenarioFileError(f"{where}: must be a mapping of {', '.join(allowed)}")
-    for k in data:
-        if k not in allowed:
-            raise ScenarioFileError(f"{where}: key {k!r} not allowed (allowed: {', '.join(allowed)})")
-    return data
+    try:
+        return scenario_track.mapping(where, data, allowed)
+    except ValueError as e:
+        raise ScenarioFileError(str(e)) from None
 
 
 def _list(where: str, data) -> list:

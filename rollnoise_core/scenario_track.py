@@ -49,7 +49,8 @@ WHEEL_MODE_SETS = {"estimated-920": wheel.estimated_modes, "rigid": tuple}
 ROUGHNESS_KEYS = ("preset", "csv", "offset_db")
 
 
-def _mapping(where: str, data, allowed) -> dict:
+def mapping(where: str, data, allowed) -> dict:
+    """``data`` if it is a mapping whose keys are all in ``allowed``, else a one-line ValueError."""
     if not isinstance(data, dict):
         raise ValueError(f"{where}: must be a mapping of {', '.join(allowed)}")
     for k in data:
@@ -60,7 +61,7 @@ def _mapping(where: str, data, allowed) -> dict:
 
 def track_from(where: str, data, base: track.Track) -> track.Track:
     """The ``track:`` mapping applied to ``base`` (the case's track)."""
-    d = _mapping(where, data, TRACK_KEYS)
+    d = mapping(where, data, TRACK_KEYS)
     changes = {}
     if "form" in d:
         changes["form"] = validate.choice(f"{where}.form", d["form"], track.FORMS)
@@ -73,7 +74,7 @@ def track_from(where: str, data, base: track.Track) -> track.Track:
     if "spacing_m" in d:
         changes["spacing_m"] = d["spacing_m"]
     if "ballast" in d:
-        b = _mapping(f"{where}.ballast", d["ballast"], BALLAST_KEYS)
+        b = mapping(f"{where}.ballast", d["ballast"], BALLAST_KEYS)
         changes["ballast"] = dataclasses.replace(base.ballast, **b)
     if "damping" in d:
         from .damping import MODELS, Damping
@@ -96,13 +97,13 @@ def _rail(where: str, value, base: track.Rail) -> track.Rail:
         raise ValueError(
             f"{where} = {value!r}: must be a section ({names}) or a mapping of {', '.join(RAIL_KEYS)}"
         )
-    d = dict(_mapping(where, value, RAIL_KEYS))
+    d = dict(mapping(where, value, RAIL_KEYS))
     rail = _rail(f"{where}.section", d.pop("section"), base) if "section" in d else base
     return dataclasses.replace(rail, name=rail.name if not d else f"{rail.name} (modified)", **d)
 
 
 def _pad(where: str, value, base: track.Pad) -> track.Pad:
-    d = _mapping(where, value, PAD_KEYS)
+    d = mapping(where, value, PAD_KEYS)
     one = "stiffness_npm" in d
     sheet = ("static_stiffness_npm" in d, "dynamic_stiffness_npm" in d)
     if one == any(sheet) or (any(sheet) and not all(sheet)):
@@ -126,7 +127,7 @@ def _pad(where: str, value, base: track.Pad) -> track.Pad:
 
 def wheel_from(where: str, data, base: wheel.Wheel) -> wheel.Wheel:
     """A ``wheel:`` mapping (top level, or in a train's wheelset) applied to ``base``."""
-    d = _mapping(where, data, WHEEL_KEYS)
+    d = mapping(where, data, WHEEL_KEYS)
     changes = {}
     if "radius_m" in d:
         changes["radius_m"] = d["radius_m"]
@@ -142,13 +143,13 @@ def _modes(where: str, value) -> tuple:
         return WHEEL_MODE_SETS[validate.choice(where, value, tuple(WHEEL_MODE_SETS))]()
     if not isinstance(value, list):
         raise ValueError(f"{where}: must be one of {', '.join(WHEEL_MODE_SETS)} or a list of modes")
-    return tuple(wheel.WheelMode(**_mapping(f"{where}[{i}]", m, MODE_KEYS)) for i, m in enumerate(value))
+    return tuple(wheel.WheelMode(**mapping(f"{where}[{i}]", m, MODE_KEYS)) for i, m in enumerate(value))
 
 
 def wheel_roughness_from(where: str, value, directory: Path) -> roughness.RoughnessSpectrum | None:
     """A ``wheel_roughness:`` value: a preset name, or a mapping with a preset or a CSV file of
     1/3-octave levels (``csv`` relative to the scenario file's directory) and an offset [dB]."""
-    d = {"preset": value} if isinstance(value, str) else _mapping(where, value, ROUGHNESS_KEYS)
+    d = {"preset": value} if isinstance(value, str) else mapping(where, value, ROUGHNESS_KEYS)
     if ("preset" in d) == ("csv" in d):
         raise ValueError(f"{where}: give a preset ({', '.join(roughness.WHEEL_ROUGHNESS)}) or a csv file")
     offset = validate.in_range(f"{where}.offset_db", d.get("offset_db", 0.0), -60.0, 40.0, "dB")

@@ -80,7 +80,7 @@ def test_a_foxglove_client_gets_every_channel_bit_for_bit_as_recorded(tmp_path, 
             "rollnoise_interfaces/msg/VibrationChunk",
             "ros2msg",
         )
-        assert "float64[] data" in c["schema"] or "data" in c["schema"]
+        assert "float64[] data" in c["schema"]
     assert advertised[T.TF_TOPIC]["schemaName"] == "tf2_msgs/msg/TFMessage"
     recorded = {t: set() for t in [*chunk_topics, T.TF_TOPIC]}
     for m in open_bag(bag).messages():
