@@ -143,8 +143,9 @@ PARAMS = [
     Param(
         "wait_for_tf_subscribers",
         0,
-        "Before streaming, also wait until /tf has this many matched subscriptions (rollnoise up: "
-        "1, its recorder, which otherwise missed the first wheelset frames)",
+        "Before streaming, also wait until /tf, and /tf_static and ground_truth where published, "
+        "have this many matched subscriptions each (rollnoise up: 1, its recorder, which "
+        "otherwise could miss the first wheelset frames or events)",
         lo=0,
         hi=1000,
     ),

@@ -469,7 +469,7 @@ def cmd_up(a) -> int:
                 "detector",
                 _node(
                     "detector",
-                    {"summary_json": str(det_json)}
+                    {"summary_json": str(det_json), "wait_for_subscribers": 1}  # the recorder
                     | ({"wild_channels": list(a.wild_channels)} if a.wild_channels else {})
                     | {"axlebox_channels": list(a.axlebox_channels)},
                 ),
@@ -495,7 +495,7 @@ def cmd_up(a) -> int:
             # record on every chunk topic, spectra and detector on their channels
             "wait_for_subscribers": 1,
             "wait_for_subscriptions": len(chunk_topics) + len(a.spectra_channels) + len(detector_channels),
-            "wait_for_tf_subscribers": 1,  # the recorder's /tf
+            "wait_for_tf_subscribers": 1,  # the recorder's /tf, /tf_static and ground_truth
             "summary_json": str(sim_json),
         }
         if a.microphone is not None:

@@ -90,6 +90,16 @@ class DetectorNode(RollnoiseNode):
             unit="chunks",
         ),
         Param(
+            "wait_for_subscribers",
+            0,
+            "Subscribe to the chunk channels only once detections has this many matched "
+            "subscriptions (rollnoise up: 1, its recorder, which otherwise could match after the "
+            "first detection), or after wait_timeout",
+            lo=0,
+            hi=1000,
+        ),
+        Param("wait_timeout", 30.0, "Longest wait for wait_for_subscribers", lo=0.0, hi=600.0, unit="s"),
+        Param(
             "summary_json",
             "",
             "At the end, write every detection to this JSON file (empty = none, - = stdout)",
@@ -141,16 +151,39 @@ class DetectorNode(RollnoiseNode):
         chunk_qos = T.qos("chunk_consumer")
         chunk_qos.depth = p["queue_depth"]
         self.watchdog = FeedWatchdog(self, self.publish_diagnostics)
-        for name in self.names:
-            self.watchdog.subscribe(
-                name,
-                lambda n=name: self.create_subscription(VibrationChunk, n, self._on_chunk_for(n), chunk_qos),
-            )
+        self._chunk_qos = chunk_qos
+        if p["wait_for_subscribers"] > 0:  # the simulator in turn waits for these subscriptions
+            self._gate_deadline = time.monotonic() + p["wait_timeout"]
+            self._gate = self.create_timer(0.02, self._open_gate)
+        else:
+            self._subscribe_chunks()
         self.create_subscription(ScenarioMsg, T.SCENARIO_TOPIC, self._on_scenario, T.qos("scenario"))
         self.get_logger().info(
             f"monitoring {', '.join(self.names)}"
             + (f" (WILD site of {len(p['wild_channels'])})" if p["wild_channels"] else "")
         )
+
+    def _open_gate(self):
+        matched = self.pub.get_subscription_count()
+        late = time.monotonic() > self._gate_deadline
+        if matched < self.p["wait_for_subscribers"] and not late:
+            return
+        if late:
+            self.get_logger().warning(
+                f"after {self.p['wait_timeout']:g} s detections has {matched} subscriber(s) (waiting "
+                f"for {self.p['wait_for_subscribers']}); subscribing anyway"
+            )
+        self._gate.cancel()
+        self._subscribe_chunks()
+
+    def _subscribe_chunks(self):
+        for name in self.names:
+            self.watchdog.subscribe(
+                name,
+                lambda n=name: self.create_subscription(
+                    VibrationChunk, n, self._on_chunk_for(n), self._chunk_qos
+                ),
+            )
 
     # ------------------------------------------------------------------ input
     def _on_scenario(self, m: ScenarioMsg):

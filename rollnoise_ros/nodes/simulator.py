@@ -213,14 +213,17 @@ class SimulatorNode(RollnoiseNode):
         deadline = time.monotonic() + self.p["wait_timeout"]
         while not self._stop.is_set():
             counts = [pub.get_subscription_count() for pub in self.pubs]
-            n_tf = self.tf_pub.get_subscription_count()
+            n_tf = min(
+                q.get_subscription_count() for q in (self.tf_pub, self.tf_static_pub, self.truth_pub) if q
+            )
             if min(counts) >= each and sum(counts) >= total and n_tf >= tf:
                 return
             if time.monotonic() > deadline:
                 self.get_logger().warning(
                     f"after {self.p['wait_timeout']:g} s the chunk topics have {min(counts)} .. "
-                    f"{max(counts)} subscriber(s), {sum(counts)} in total, /tf has {n_tf} (waiting for "
-                    f"{each} each, {total} in total, {tf} on /tf); starting anyway"
+                    f"{max(counts)} subscriber(s), {sum(counts)} in total, the frames and events "
+                    f"{n_tf} (waiting for {each} each, {total} in total, {tf} each on /tf, "
+                    "/tf_static, ground_truth); starting anyway"
                 )
                 return
             self._stop.wait(0.02)
