@@ -40,6 +40,7 @@ from . import validate
 
 MODELS = ("hysteretic", "viscous", "causal")
 STATIC_FLOOR = 0.5
+VISCOUS_RELAX_HZ = 1e12  # a dashpot as a Maxwell arm (arms)
 STATICS = ("nominal", "band")  # what the nominal stiffness of an element is (module docstring)
 
 
@@ -157,6 +158,44 @@ def datasheet_stiffness(
     w, f_relax = _datasheet_fit(dynamic_npm / static_npm, float(eta), float(test_hz), float(band_hi_hz))
     psi = 1.0 + _arms(f.ravel(), f_relax)[:, 1:] @ w
     return static_npm * psi.reshape(f.shape)
+
+
+def arms(
+    stiffness_npm: float,
+    eta: float,
+    damping: Damping,
+    f_ref_hz: float,
+    band_hz: tuple[float, float],
+    static: str = "band",
+    static_npm: float | None = None,
+    test_hz: float | None = None,
+) -> tuple[float, np.ndarray, np.ndarray]:
+    """The element of :func:`modulus_factor` (or, with ``static_npm`` and ``test_hz``, of
+    :func:`datasheet_stiffness`) as a time-domain body: its static spring [N/m], and the
+    stiffnesses [N/m] and relaxation frequencies [Hz] of its Maxwell arms, so that
+    ``K(f) = k0 + sum k_i (i f/f_i) / (1 + i f/f_i)``. The viscous model is one arm of
+    infinite relaxation frequency (a dashpot ``c = eta K / (2 pi f_ref)``: the arm's
+    stiffness is ``c 2 pi f_i``, with ``f_i`` = VISCOUS_RELAX_HZ). The hysteretic model has no
+    time-domain form (it is not causal): ValueError."""
+    if eta == 0.0:
+        return float(static_npm or stiffness_npm), np.zeros(0), np.zeros(0)
+    if damping.model == "hysteretic":
+        raise ValueError(
+            "damping model = 'hysteretic': support faults need a time-domain support, so a causal "
+            "or viscous damping model"
+        )
+    if damping.model == "viscous":
+        c = eta * stiffness_npm / (2.0 * np.pi * f_ref_hz)
+        return (
+            float(stiffness_npm),
+            np.array([c * 2.0 * np.pi * VISCOUS_RELAX_HZ]),
+            np.array([VISCOUS_RELAX_HZ]),
+        )
+    if static_npm is not None:
+        w, f_relax = _datasheet_fit(stiffness_npm / static_npm, float(eta), float(test_hz), float(band_hz[1]))
+        return float(static_npm), static_npm * w, f_relax
+    weights, f_relax = _maxwell_fit(float(eta), float(band_hz[0]), float(band_hz[1]), static)
+    return float(stiffness_npm * weights[0]), stiffness_npm * weights[1:], f_relax
 
 
 def deviation(

@@ -160,6 +160,7 @@ def fe_transfer_receptances(
     x_response_m,
     elements_per_bay: int = 64,
     bays_each_side: int = 200,
+    removed_m=(),
 ) -> np.ndarray:
     """Reference receptances [m/N] from a finite-element Timoshenko rail on discrete supports.
 
@@ -167,7 +168,8 @@ def fe_transfer_receptances(
     ``elements_per_bay`` linear Timoshenko elements per bay (deflection and rotation linear,
     shear strain integrated at the element centre, consistent mass and rotary inertia), point
     supports of stiffness :func:`~rollnoise_core.track.support_stiffness` at every bay end. The
-    banded system is solved once per frequency. The elements converge as ``h^2``: with the
+    banded system is solved once per frequency. The supports at the positions ``removed_m``
+    [m] are left out (missing fastenings). The elements converge as ``h^2``: with the
     default 64 elements per bay (8.5 mm at d = 0.545 m) the EN 15461 decay rates of the paper
     tracks, 100 Hz - 5 kHz, are within 0.005 dB/m (soft pads) and 0.026 dB/m (stiff pads) of
     the closed form; halving the elements changes them by less than 0.01 dB/m.
@@ -178,10 +180,10 @@ def fe_transfer_receptances(
     f = validate.frequencies("freqs_hz", freqs_hz)
     ne = validate.integer("elements_per_bay", elements_per_bay, 2, 1024)
     nb = validate.integer("bays_each_side", bays_each_side, 5, 5000)
-    return _fe_solve(track_, f, x_force_m, x_response_m, ne, nb)
+    return _fe_solve(track_, f, x_force_m, x_response_m, ne, nb, removed_m)
 
 
-def _fe_solve(track_, f, x_force_m, x_response_m, ne, nb) -> np.ndarray:
+def _fe_solve(track_, f, x_force_m, x_response_m, ne, nb, removed_m=()) -> np.ndarray:
     from scipy.linalg import solve_banded
 
     d = track_.spacing_m
@@ -227,7 +229,9 @@ def _fe_solve(track_, f, x_force_m, x_response_m, ne, nb) -> np.ndarray:
         return ab
 
     ab_bend, ab_shear, ab_mass = banded(bend), banded(shear), banded(mass)
-    supports = 2 * np.arange(0, n_nodes, ne)
+    seats = np.arange(0, n_nodes, ne)
+    removed = node(np.asarray(removed_m, float), "removed_m") if len(removed_m) else np.zeros(0, int)
+    supports = 2 * seats[~np.isin(seats, removed)]
     rhs = np.zeros(n_dof, complex)
     rhs[2 * i_force] = 1.0
     out = np.empty((i_resp.size, f.size), complex)

@@ -30,6 +30,7 @@ import numpy as np
 
 from . import validate
 from .damping import Damping, datasheet_stiffness, modulus_factor
+from .damping import arms as damping_arms
 
 TWO_PI = 2.0 * np.pi
 
@@ -164,6 +165,19 @@ class Pad(_Spring):
             PAD_DAMPING_BAND_HZ[1],
         )
 
+    def arms(self, damping: Damping) -> tuple[float, np.ndarray, np.ndarray]:
+        """The pad as a time-domain body (damping.arms): static spring [N/m], arm stiffnesses
+        [N/m] and relaxation frequencies [Hz]; the same K_p(f) as :meth:`stiffness`."""
+        return damping_arms(
+            self.stiffness_npm,
+            self.loss_factor,
+            damping,
+            self.f_ref_hz,
+            PAD_DAMPING_BAND_HZ,
+            static_npm=self.static_stiffness_npm,
+            test_hz=self.test_frequency_hz,
+        )
+
 
 @dataclass(frozen=True)
 class Sleeper:
@@ -189,6 +203,12 @@ class Ballast(_Spring):
         """Complex stiffness K_b(f) [N/m]: ``stiffness_npm`` is the static value (psi(0) = 1)."""
         return self.stiffness_npm * modulus_factor(
             self.loss_factor, freqs_hz, damping, self.f_ref_hz, BALLAST_DAMPING_BAND_HZ, "nominal"
+        )
+
+    def arms(self, damping: Damping) -> tuple[float, np.ndarray, np.ndarray]:
+        """The ballast as a time-domain body (damping.arms), as :meth:`Pad.arms`."""
+        return damping_arms(
+            self.stiffness_npm, self.loss_factor, damping, self.f_ref_hz, BALLAST_DAMPING_BAND_HZ, "nominal"
         )
 
 
