@@ -303,7 +303,7 @@ def cmd_simulate(args):
         ", ".join(sim.names) if len(sim.names) <= 22 else f"{', '.join(sim.names[:11])}, ..."
     )  # a train: 11 per wheelset
     print(f"wrote {n_total} samples x {len(sim.names)} channels ({shown}){extra} to {out}")
-    if s.defects or detections:
+    if s.defects or s.support_faults or detections:
         print(f"ground truth: {len(events)} events; reference detector: {len(detections)} detections")
 
 

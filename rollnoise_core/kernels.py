@@ -20,6 +20,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, uint64
 
+from . import faultkernels as fk
+
 # contact models
 HERTZ = 0
 LINEAR = 1
@@ -379,7 +381,7 @@ def _late_tails(bk, qx, late, amp, theta_h, slot0, g0, n_t, tails):
 
 
 @njit(cache=True, fastmath={"contract", "reassoc"})
-def run_harmonic(model, inp, head, banks, wheel, params, state, out):
+def run_harmonic(model, inp, head, banks, wheel, params, state, out, faults):
     """Advance the harmonic engine (N wheels) by ``inp.blend.shape[1]`` samples, a multiple of
     GROUP (and ``inp.index0`` a multiple of GROUP, so that no rounding depends on chunking).
 
@@ -411,8 +413,10 @@ def run_harmonic(model, inp, head, banks, wheel, params, state, out):
     (``inp.blend[a]``: a wheel switched on later ramps from its own start). Only the wheels
     with ``inp.active[a]`` are stepped (with the groups into them and the heads between them:
     a coupling never joins an active and an inactive wheel); an inactive wheel's state and
-    outputs are left as they are. Returns the number of samples without contact (over all
-    wheels)."""
+    outputs are left as they are. Support faults (``faults``, faultkernels.FaultArrays; none
+    when it has no rows) add their force at the wheels and their same-sample compliance to
+    each wheel's solve, their rings sharing the wheels' head. Returns the number of samples
+    without contact (over all wheels)."""
     # arrays are taken out of the tuples once: each access in the loop would count a reference
     n_w = params.shape[0]
     n = inp.blend.shape[1]
@@ -431,6 +435,7 @@ def run_harmonic(model, inp, head, banks, wheel, params, state, out):
     keep = ring.shape[1] - block  # ring samples carried over at a shift
     hist_n = amp.shape[2]
     n_groups = qx.shape[1]
+    n_f = faults.law.shape[0]
     y_tail = np.zeros(n_w)
     b_wheel = np.empty(n_w)
     for a in range(n_w):
@@ -477,6 +482,8 @@ def run_harmonic(model, inp, head, banks, wheel, params, state, out):
                 y_tail[qx[Q_RECV, q]] += _group(
                     bk, qx[Q_LO, q], qx[Q_HI, q], amp[0, src, d_slot], amp[1, src, d_slot]
                 )
+            if n_f:
+                fk.begin(faults)
             for a in range(n_w):
                 if not active[a]:
                     continue
@@ -492,6 +499,10 @@ def run_harmonic(model, inp, head, banks, wheel, params, state, out):
                 if ramp:
                     c0 = s * c0 + (1.0 - s) * hbar[0]
                 y_pred = ring[a, h + k] + state[a, S_CARRY] + y_tail[a]
+                if n_f:
+                    dy, dc = fk.wheel_terms(faults, h + k, faults.x[a, i])
+                    y_pred += dy
+                    c0 += dc
                 if not ramp:
                     for j in range(k - 1):  # lags >= 2 that fall inside the group
                         lag = k - j
@@ -516,6 +527,8 @@ def run_harmonic(model, inp, head, banks, wheel, params, state, out):
                 state[a, S_U], state[a, S_D], state[a, S_G] = u_, d_, g_
                 if f == 0.0 and model == HERTZ:
                     lost += 1
+                if n_f:
+                    fk.wheel_force(faults, h + k, faults.x[a, i], f)
                 fs[a, k] = f
                 o_force[a, i] = f
                 o_rail[a, i] = y_pred + c0 * f
@@ -540,6 +553,8 @@ def run_harmonic(model, inp, head, banks, wheel, params, state, out):
                 state[a, S_RIG_A] += p0 - f
                 state[a, S_RIG_B] += state[a, S_RIG_A]
                 state[a, S_A_MODES] = _advance_modes(z, start[a], start[a + 1], f)
+            if n_f:
+                fk.finish(faults, h + k, i, ring, active)
             slot += 1
             if slot == hist_n:
                 slot = 0
@@ -580,6 +595,8 @@ def run_harmonic(model, inp, head, banks, wheel, params, state, out):
             for a in range(n_w):
                 ring[a, :keep] = ring[a, h : h + keep]
                 ring[a, keep:] = 0.0
+            if n_f:
+                fk.shift(faults, h, keep)
             h = 0
     head.index[0] = h
     return lost

@@ -18,7 +18,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from . import greens, kernels, railfit, spectra, track
+from . import faultengine, greens, kernels, railfit, spectra, track
 from .scenario import Scenario
 
 if TYPE_CHECKING:
@@ -42,6 +42,8 @@ class TableRail:
     """One wheelset; the rail as a moving-point Green's function table (greens.py)."""
 
     def __init__(self, sim: Simulator, s: Scenario):
+        if s.support_faults:
+            raise ValueError("engine = 'table': support faults need the harmonic engine (engine='harmonic')")
         self.sim = sim
         self._load(s)
         n = sim.n_lags
@@ -82,6 +84,14 @@ class TableRail:
 
     def initial_state(self, state):
         state[0, kernels.S_CARRY] = self.carry0
+
+    def take_events(self) -> list:
+        """No support faults here: no events of theirs."""
+        return []
+
+    def sources(self, force: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """What the trackside sensors see: the wheel's force and position."""
+        return force, x
 
     def run(self, model, x, phase_rows, rough, blend, wheels, params, state, out, active=None) -> int:
         blend = blend[0]
@@ -201,6 +211,7 @@ class HarmonicRail:
         offsets = [w.offset_m for w in s.wheelsets]
         pairs = self._pairs(s)
         self._cross_heads(models, offsets, pairs)
+        self._load_faults(s)
         out = self._pairs(s, coupled=False)
         if self._left_out_key != (s.track, out):  # a speed change keeps it: no FD work again
             self._left_out_key, self.left_out = (s.track, out), left_out(s, out, sim.f_max, sim.support)
@@ -252,9 +263,33 @@ class HarmonicRail:
             grown[:, : self.ring.shape[1]] = self.ring
             self.ring = grown
 
+    def _load_faults(self, s: Scenario):
+        """The support faults (faultengine.py), their laws' states and rings carried over a
+        change of speed or track."""
+        old = getattr(self, "faults", None)
+        self.fault_lags = self.sim.n_lags if s.support_faults else 0
+        self.faults = None
+        if s.support_faults:
+            sim = self.sim
+            ring_len = self.ring.shape[1] if hasattr(self, "ring") else RING_BLOCK + self._keep()
+            self.faults = faultengine.FaultSet(s, sim.fs, sim.n_lags, ring_len, sim.use_cache)
+            if old is not None:
+                self.faults.carry_from(old)
+        self.fault_events = []
+
     def _keep(self) -> int:
-        """Ring samples beyond the block: the longest head and a group."""
-        return max([self.k, *self.xindex[kernels.X_LEN]]) + kernels.GROUP
+        """Ring samples beyond the block: the longest head or fault response and a group."""
+        return max([self.k, *self.xindex[kernels.X_LEN], getattr(self, "fault_lags", 0)]) + kernels.GROUP
+
+    def sources(self, force: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """What the trackside sensors see: the wheels' forces and positions, and the support
+        faults' correction forces at their supports (faultengine.FaultSet.sources)."""
+        return (force, x) if self.faults is None else self.faults.sources(force, x)
+
+    def take_events(self) -> list:
+        """The ground-truth events of the support faults since the last call."""
+        out, self.fault_events = self.fault_events, []
+        return out
 
     def static_start(self, p0: np.ndarray):
         """States of the static equilibrium: an infinite past of constant forces P0 feeds the
@@ -369,6 +404,9 @@ class HarmonicRail:
                 # second one (strided rows of a train) in memory, numba's dispatcher may run
                 # either for the same call, and their last bits differ
                 res = [np.empty((o.shape[0], stop - done)) for o in out]
+                if self.faults is not None:
+                    xs = x[:, sl]
+                    self.fault_events += self.faults.events(i0 + done, xs, sim._speed(sim.scenario) / sim.fs)
                 lost += kernels.run_harmonic(
                     model,
                     HarmonicInputs(
@@ -385,6 +423,7 @@ class HarmonicRail:
                     params,
                     state,
                     Outputs(*res),
+                    faultengine.NO_FAULTS if self.faults is None else self.faults.for_call(xs),
                 )
                 rows = slice(None) if active.all() else active != 0
                 for o, r in zip(out, res, strict=True):

@@ -39,7 +39,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from . import contact, options, validate
+from . import contact, options, supportfaults, validate
 from . import train as train_mod
 from .damping import Damping
 from .defects import DEFECT_CLASSES
@@ -70,6 +70,7 @@ class Scenario:
     ``preload_n``. ``wheel`` and ``preload_n`` are the reference wheel of the frequency-domain
     model either way (:meth:`for_wheelset` gives the scenario of one wheelset of a train);
     defects: wheel flats, rail joints, corrugation, out-of-round wheels (defects.py);
+    support_faults: voided sleepers and missing fastenings (supportfaults.py);
     coupling_reach_m, wheels: how the time-domain engine steps the train, carried with the
     scenario so that a file can name them (the Simulator's arguments of the same names,
     when given, take precedence): the rail couples wheelsets at most ``coupling_reach_m``
@@ -92,6 +93,7 @@ class Scenario:
     sensors: tuple[TracksideSensor, ...] = ()
     measurements: tuple[Measurement, ...] = ()
     defects: tuple = ()
+    support_faults: tuple = ()
     coupling_reach_m: float | None = None
     wheels: str = "all"
 
@@ -127,6 +129,8 @@ class Scenario:
             if type(d) not in DEFECT_CLASSES.values():
                 raise ValueError(f"defects: {type(d).__name__} is not a rollnoise_core defect")
             d.check_on(self)
+        object.__setattr__(self, "support_faults", tuple(self.support_faults))
+        supportfaults.check_on(self.support_faults, self.track)
         n_w = len(self.wheelsets)
         sensor_names = {s.name: s for s in self.sensors}
         for m in self.measurements:
@@ -288,6 +292,7 @@ _TYPES = {
     for t in (Scenario, Track, Rail, Pad, Sleeper, Ballast, Damping, Wheel, WheelMode, RoughnessSpectrum)
     + (Train, Wheelset, TracksideSensor, Measurement)
     + tuple(DEFECT_CLASSES.values())
+    + tuple(supportfaults.FAULT_CLASSES.values())
 }
 
 
@@ -295,8 +300,8 @@ def _encode(obj):
     if dataclasses.is_dataclass(obj):
         out = {"__type__": type(obj).__name__}
         for f in dataclasses.fields(obj):
-            if f.name == "defects" and not obj.defects:
-                continue  # a defect-free scenario encodes as before defects existed (recorded bags)
+            if f.name in ("defects", "support_faults") and not getattr(obj, f.name):
+                continue  # a fault-free scenario encodes as before faults existed (recorded bags)
             out[f.name] = _encode(getattr(obj, f.name))
         return out
     if isinstance(obj, (tuple, list)):

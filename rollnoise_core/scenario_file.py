@@ -26,6 +26,9 @@ A file is a mapping; every key is optional and a missing one keeps the value of 
       - {type: corrugation, x_start_m: 40, x_end_m: 60, wavelength_m: 0.05,
          amplitude_m: 2.0e-5, harmonics: [1.0, 0.3], taper_m: 0.5}
       - {type: out_of_round, wheelset: 0, order: 3, amplitude_m: 3.0e-5, phase_rad: 0}
+    support_faults:              # faulted supports N at N d (supportfaults.py, docs/defects.md §6)
+      - {type: voided_sleeper, support: 60, gap_m: 1.0e-3}
+      - {type: missing_fastening, support: 75}
 
 A bad key or value gets one line naming the file, the key and what is allowed.
 """
@@ -40,11 +43,12 @@ from . import train as train_mod
 from .defects import DEFECT_CLASSES
 from .scenario import Scenario, from_parameters
 from .sensors import Measurement, TracksideSensor
+from .supportfaults import FAULT_CLASSES
 
 #: the top-level keys: the options spec's scenario options (checked by it), and the file's own
 TOP_KEYS = (
     *options.SCENARIO_KEYS,
-    *("name", "train", "sensors", "measurements", "defects", "coupling_reach_m", "wheels"),
+    *("name", "train", "sensors", "measurements", "defects", "support_faults", "coupling_reach_m", "wheels"),
     *("track", "wheel", "wheel_roughness"),
 )
 WHEELSET_KEYS = ("offset_m", "preload_n", "wheel")
@@ -115,9 +119,12 @@ def parse(data, source: str = "scenario", default_name: str = "custom", director
             for i, x in enumerate(_list(f"{source}: measurements", top.get("measurements", [])))
         )
         s = s.replace(**changes)
-        if "defects" in top:
-            items = _list(f"{source}: defects", top["defects"])
-            s = s.replace(defects=tuple(_defect(f"{source}: defects[{i}]", x) for i, x in enumerate(items)))
+        for key, classes in (("defects", DEFECT_CLASSES), ("support_faults", FAULT_CLASSES)):
+            if key in top:
+                items = _list(f"{source}: {key}", top[key])
+                s = s.replace(
+                    **{key: tuple(_typed(f"{source}: {key}[{i}]", x, classes) for i, x in enumerate(items))}
+                )
         return s
     except ScenarioFileError:
         raise
@@ -141,12 +148,13 @@ def _track_and_wheel(top: dict, source: str, s: Scenario, directory: Path) -> Sc
     return s.replace(**changes) if changes else s
 
 
-def _defect(where: str, x):
+def _typed(where: str, x, classes: dict):
+    """A defect or support fault: ``type`` (a key of ``classes``) and its fields."""
     if not isinstance(x, dict) or "type" not in x:
-        raise ScenarioFileError(f"{where}: must be a mapping with a type ({', '.join(DEFECT_CLASSES)})")
-    cls = DEFECT_CLASSES.get(x["type"])
+        raise ScenarioFileError(f"{where}: must be a mapping with a type ({', '.join(classes)})")
+    cls = classes.get(x["type"])
     if cls is None:
-        raise ScenarioFileError(f"{where}: type = {x['type']!r}: must be one of {', '.join(DEFECT_CLASSES)}")
+        raise ScenarioFileError(f"{where}: type = {x['type']!r}: must be one of {', '.join(classes)}")
     d = dict(_keys(where, x, ("type",) + tuple(f.name for f in dataclasses.fields(cls))))
     del d["type"]
     if "harmonics" in d:

@@ -5,14 +5,14 @@ A train splits into coupling groups: the wheelsets that the rail couples (the Si
 ``coupling`` and ``coupling_reach_m``), joined transitively. A group is stepped from the
 sample at which its front wheelset reaches
 
-    x_on = (first sensor point) - reach - v ramp_s - MARGIN_M
+    x_on = (first sensor point or fault) - reach - v ramp_s - MARGIN_M
 
 to the sample at which its rear wheelset has passed
 
-    x_off = (last sensor point) + reach + MARGIN_M,
+    x_off = (last sensor point or fault) + reach + MARGIN_M,
 
 ``reach`` the sensors' reach, ``v ramp_s`` the distance of a start-up ramp at the current
-speed (the warm-up the leading wheelset gets by default, Simulator.default_x_start). It starts
+speed (the warm-up the leading wheelset gets by default, :func:`default_x_start`). It starts
 from the static equilibrium, as the whole train does at sample 0, and ramps its roughness and
 parametric excitation in over ``ramp_s`` from there, so no start-up transient falls inside any
 sensor's reach. Before and after, it holds its static equilibrium: force = preload, the
@@ -30,9 +30,28 @@ import numpy as np
 
 from .kernels import GROUP
 from .scenario import Scenario
+from .supportfaults import FAULT_REACH_M, positions
 
 MARGIN_M = 1.0  # beyond the reach and the warm-up [m]
 PENDING, ACTIVE, DONE = 0, 1, 2
+
+
+def site_points(scenario: Scenario) -> list[float]:
+    """The track positions a run watches [m]: every trackside sensor point (gauges included)
+    and every faulted support."""
+    points = [x for sn in scenario.sensors for x in (sn.x_m, *(sn.shear_gauges_m or ()))]
+    return points + list(positions(scenario.support_faults, scenario.track.spacing_m))
+
+
+def default_x_start(scenario: Scenario, ramp_s: float, reach_m: float) -> float:
+    """Where the leading wheelset starts by default [m]: at 0, or, with trackside sensors or
+    support faults, far enough back that its start-up ramp ends before any of them is within
+    ``reach_m`` (at least FAULT_REACH_M with faults)."""
+    points = site_points(scenario)
+    if not (points and scenario.kinematics == "moving"):
+        return 0.0
+    reach = max(reach_m, FAULT_REACH_M) if scenario.support_faults else reach_m
+    return min(points) - reach - scenario.speed_mps * ramp_s - MARGIN_M
 
 
 def coupling_groups(n_w: int, pairs) -> list[tuple[int, ...]]:
@@ -63,10 +82,12 @@ class SeenWheels:
     from which each ramps in (its blend origin), ``span(a)`` the samples it was stepped."""
 
     def __init__(self, scenario: Scenario, pairs, reach_m: float, ramp_s: float, start_m: float):
-        if not scenario.sensors or scenario.kinematics != "moving":
-            raise ValueError("wheels = 'seen': needs trackside sensors and moving kinematics")
+        points = site_points(scenario)
+        if not points or scenario.kinematics != "moving":
+            raise ValueError(
+                "wheels = 'seen': needs trackside sensors or support faults, and moving kinematics"
+            )
         n_w = len(scenario.wheelsets)
-        points = [x for sn in scenario.sensors for x in (sn.x_m, *(sn.shear_gauges_m or ()))]
         self._lo, self._hi = min(points), max(points)
         self.reach, self.ramp_s = reach_m, ramp_s
         self.groups = coupling_groups(n_w, pairs)

@@ -63,7 +63,7 @@ from .defects import DefectInput, GroundTruthEvent
 from .outputstages import OutputStages
 from .railengines import FIT_FACTOR, HarmonicRail, TableRail, ir_truncation_error
 from .scenario import Scenario
-from .seenwheels import SeenWheels
+from .seenwheels import SeenWheels, default_x_start
 from .sensors import WHEELSET_QUANTITIES
 from .span import Span
 from .trackside import FORMS
@@ -359,7 +359,7 @@ class Simulator:
         self.sensor_form = None if sensor_form is None else validate.choice("sensor_form", sensor_form, FORMS)
         self.wheels = validate.choice("wheels", scenario.wheels if wheels is None else wheels, WHEELS)
         self.threads = options.check("threads", threads)
-        x0 = self.default_x_start(scenario, ramp_s, self.sensor_reach) if x_start_m is None else x_start_m
+        x0 = default_x_start(scenario, ramp_s, self.sensor_reach) if x_start_m is None else x_start_m
         self.x_start = validate.in_range("x_start_m", x0, -1e7, 1e7, "m")
         self.progress = progress
         self.use_cache = use_cache
@@ -369,17 +369,6 @@ class Simulator:
         self.builds: list[cache.CacheInfo] = []
         self.lost_contact_samples = 0
         self._init_state(scenario)
-
-    @staticmethod
-    def default_x_start(
-        scenario: Scenario, ramp_s: float = DEFAULT_RAMP_S, sensor_reach_m: float = SENSOR_REACH_M
-    ):
-        """Where the leading wheelset starts [m] by default: at 0, or with trackside sensors far
-        enough back that its start-up ramp ends before they see it."""
-        if not (scenario.sensors and scenario.kinematics == "moving"):
-            return 0.0
-        first = min(x for sn in scenario.sensors for x in (sn.x_m, *(sn.shear_gauges_m or ())))
-        return first - sensor_reach_m - scenario.speed_mps * ramp_s - 1.0
 
     # ------------------------------------------------------------------ set-up
     def _speed(self, s: Scenario) -> float:
@@ -438,7 +427,7 @@ class Simulator:
             self.f_max,
             ir_s,
             self.sensor_reach,
-            p0,
+            np.concatenate([p0, np.zeros(len(s.support_faults))]),  # sources: wheels, then faults
             self.progress,
             self.use_cache,
             self.sensor_form,
@@ -594,7 +583,8 @@ class Simulator:
         for a in np.flatnonzero(active == 0):  # at rest
             for row, value in zip(outs, self._static[:, a], strict=True):
                 row[a] = value
-        self._stages.push_engine(i0, force, x)
+        self._events.extend(self._rail.take_events())
+        self._stages.push_engine(i0, *self._rail.sources(force, x))
         self._eng_len += n
         self._eng_index += n
 

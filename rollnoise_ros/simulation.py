@@ -22,7 +22,8 @@ from rollnoise_core import scenario_file
 from rollnoise_core.microphone import MicrophonePosition, start_position
 from rollnoise_core.runs import MicrophoneStream
 from rollnoise_core.scenario import from_parameters
-from rollnoise_core.timedomain import DEFAULT_RAMP_S, Simulator
+from rollnoise_core.seenwheels import default_x_start
+from rollnoise_core.timedomain import DEFAULT_RAMP_S, SENSOR_REACH_M, Simulator
 from rollnoise_ros import preparer
 from rollnoise_ros import topics as T
 from rollnoise_ros.pacing import PACINGS, Pacer, pacing_factor
@@ -234,7 +235,7 @@ class SimulatorRun:
                 p["microphone_x_m"], p["microphone_distance_m"], p["microphone_height_m"]
             )
             sim_kwargs["x_start_m"] = min(
-                Simulator.default_x_start(scenario),
+                default_x_start(scenario, DEFAULT_RAMP_S, SENSOR_REACH_M),
                 start_position(scenario, position, p["microphone_window_m"], DEFAULT_RAMP_S),
             )
         self.sim = Simulator(**sim_kwargs)
@@ -302,6 +303,7 @@ class SimulatorRun:
             "messages_per_topic": {c.topic: n for c, n in zip(self.channels, self.sent, strict=True)},
             "sensors": [sn.name for sn in s.sensors],
             "defects": len(s.defects),
+            "support_faults": len(s.support_faults),
             "ground_truth_events": self.truth.published,
             "ground_truth": self.truth.kept,
             "measurements": [m.name for m in s.measurements],

@@ -411,7 +411,7 @@ def cmd_up(a) -> int:
     chunk_topics = [c.topic for c in a.channels]
     rec_topics = chunk_topics + [T.SCENARIO_TOPIC, T.TF_TOPIC, T.TF_STATIC_TOPIC]
     rec_topics += [T.SPECTRA_TOPIC] if a.record_spectra else []
-    rec_topics += [T.GROUND_TRUTH_TOPIC] if a.scenario_obj.defects else []
+    rec_topics += [T.GROUND_TRUTH_TOPIC] if a.scenario_obj.defects or a.scenario_obj.support_faults else []
     rec_topics += [T.DETECTIONS_TOPIC] if a.detector else []
     detector_channels = (a.wild_channels + a.axlebox_channels) if a.detector else ()
     consumers = ("spectra", "detector") if a.detector else ("spectra",)

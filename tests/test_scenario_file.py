@@ -205,3 +205,22 @@ def test_cli_simulate_writes_the_sensor_streams(tmp_path):
             assert n * stage / fs - 64 <= x.size <= n * stage / fs
             assert np.isfinite(x).all()
         assert list(z["trackside/midspan/units"]) == ["m", "m/s", "m/s^2"]
+
+
+def test_support_faults_in_a_file_and_their_one_line_errors(tmp_path):
+    """``support_faults:`` (the voided-sleeper example) and a bad entry's error."""
+    from rollnoise_core.supportfaults import VoidedSleeper
+
+    s = scenario_file.load(EXAMPLES / "voided-sleeper.yaml")
+    assert s.support_faults == tuple(VoidedSleeper(n, 1e-3) for n in (80, 81, 82))
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("support_faults:\n  - {type: voided_sleeper, support: 3, gap_m: 0.5}\n")
+    with pytest.raises(
+        scenario_file.ScenarioFileError, match=r"support_faults\[0\]: voided_sleeper gap_m = 0.5"
+    ):
+        scenario_file.load(bad)
+    bad.write_text("support_faults:\n  - {type: loose_bolt, support: 3}\n")
+    with pytest.raises(
+        scenario_file.ScenarioFileError, match=r"type = 'loose_bolt': must be one of voided_sl"
+    ):
+        scenario_file.load(bad)

@@ -17,10 +17,13 @@ MODULE_MAX, CLASS_MAX, NODE_CLASS_MAX = 700, 400, 300
 #: the core's layers, bottom up (the module map of rollnoise_core/__init__.py): a module imports
 #: only from its own layer and those below
 LAYERS = {
-    "base": "_moved validate fileio yamlio cache chunk stages spectra vectfit kernels tablekernels",
-    "model": "options damping wheel contact track train roughness defects sensors scenario freqdomain decay "
+    "base": "_moved validate fileio yamlio cache chunk stages spectra vectfit supports faultkernels kernels "
+    "tablekernels",
+    "model": "options damping wheel contact track train roughness defects supportfaults sensors scenario "
+    "freqdomain decay "
     "radiation section2d",
-    "engine": "greens railfit railengines contactinput seenwheels trackside outputstages span timedomain "
+    "engine": "greens railfit faultengine railengines contactinput seenwheels trackside outputstages span "
+    "timedomain "
     "warmup",
     "fed by chunks": "soundpower passby mictable microphone cnossos monitoring",
     "runs and tools": "runs paper sweep sweeprun runwriter manifest scenario_track scenario_file plots cli "

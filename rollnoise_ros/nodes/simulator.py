@@ -125,7 +125,7 @@ class SimulatorNode(RollnoiseNode):
         # the ground truth where there are defects (a runtime change cannot add one)
         self.truth_pub = (
             self.create_publisher(GroundTruthEvent, T.GROUND_TRUTH_TOPIC, T.qos("events"))
-            if s.defects
+            if s.defects or s.support_faults
             else None
         )
         self.clock_pub = (

@@ -1,0 +1,184 @@
+"""Support faults (supportfaults.py) in the harmonic engine: the tables, laws and states that
+faultkernels.py runs, and the ground truth (docs/engine.md §6).
+
+The periodic track's displacement response at a faulted support is a trackside sensor table
+(trackside.sensor_table) at the engine rate, over FAULT_REACH_M on each side and the engine
+tables' impulse-response length: ``w2f``; ``f2w`` is the same read along a moving receiver's
+path (reciprocity, :func:`along_path`), ``ff`` its rows at the other faults. Ground truth:
+one event per wheelset passing each fault, at the engine sample nearest to the wheelset's
+centre being over the support (``GroundTruthEvent.defect``: the index in
+``Scenario.support_faults``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict
+
+import numpy as np
+
+from . import faultkernels as fk
+from . import supports as sp
+from . import trackside
+from .defects import GroundTruthEvent
+from .supportfaults import FAULT_REACH_M, VoidedSleeper, positions
+
+
+def support_law(tr, dt: float, kind: int = sp.NORMAL, gap_m: float = 0.0):
+    """Parameters (supports.N_LW,), pad arms and ballast arms (2, n each) of one support of
+    the track ``tr`` for step dt [s] (supports.py)."""
+    kp0, kp, fp = tr.pad.arms(tr.damping)
+    slab = tr.form == "slab"
+    kb0, kb, fb = (0.0, np.zeros(0), np.zeros(0)) if slab else tr.ballast.arms(tr.damping)
+    law = np.zeros(sp.N_LW)
+    law[sp.LW_MASS] = 0.0 if slab else tr.sleeper.mass_kg
+    law[sp.LW_KP0], law[sp.LW_KB0] = kp0, kb0
+    law[sp.LW_GAP], law[sp.LW_KIND] = gap_m, kind
+    return law, sp.element_arms(kp, fp, dt), sp.element_arms(kb, fb, dt)
+
+
+def _parameters(fault, x_m: float) -> dict:
+    return {"type": fault.type, **asdict(fault), "x_m": float(x_m)}
+
+
+def _laws(faults, tr, dt):
+    """Per fault, rows (healthy, faulted) of supports.support_law, arms padded to one length."""
+    rows = []
+    for f in faults:
+        kind = sp.ONE_SIDED if isinstance(f, VoidedSleeper) else sp.NONE
+        rows.append((support_law(tr, dt), support_law(tr, dt, kind, getattr(f, "gap_m", 0.0))))
+    n_p = max(r[i][1].shape[1] for r in rows for i in range(2))
+    n_b = max(r[i][2].shape[1] for r in rows for i in range(2))
+    law = np.array([[r[i][0] for i in range(2)] for r in rows])
+    pad = np.zeros((len(rows), 2, 2, n_p))
+    bal = np.zeros((len(rows), 2, 2, n_b))
+    state = np.zeros((len(rows), 2, sp.N_ST + n_p + n_b))
+    for k, r in enumerate(rows):
+        for i in range(2):
+            pad[k, i, :, : r[i][1].shape[1]] = r[i][1]
+            bal[k, i, :, : r[i][2].shape[1]] = r[i][2]
+            state[k, i] = sp.rest_state(n_p, n_b, int(law[k, i, sp.LW_KIND]))
+    return law, pad, bal, state
+
+
+def along_path(rows: np.ndarray, step_m: float, speed_mps: float, fs_hz: float) -> np.ndarray:
+    """``out[r, j] = rows(x_r + v j / fs, j)``: the response j samples on at the position a
+    receiver starting at row r reaches (linear in the row position; 0 beyond the last row)."""
+    n_rows, n_lags = rows.shape
+    out = np.zeros_like(rows)
+    pos = np.arange(n_rows)[:, None] + (speed_mps / fs_hz / step_m) * np.arange(n_lags)[None, :]
+    b = np.floor(pos).astype(np.int64)
+    w = pos - b
+    inside = b < n_rows - 1
+    lags = np.broadcast_to(np.arange(n_lags), pos.shape)
+    bi = np.where(inside, b, 0)
+    out[inside] = ((1.0 - w) * rows[bi, lags] + w * rows[np.minimum(bi + 1, n_rows - 1), lags])[inside]
+    return out
+
+
+NO_FAULTS = fk.FaultArrays(
+    *(np.zeros((0, 1, 1)),) * 3,
+    np.zeros(0),
+    np.ones(1),
+    np.zeros((0, 2, sp.N_LW)),
+    *(np.zeros((0, 2, 2, 1)),) * 2,
+    np.zeros((0, 2, sp.N_ST + 2)),
+    np.zeros((0, 1)),
+    np.zeros(0),
+    np.zeros((0, fk.N_C)),
+    np.zeros((0, 0)),
+    np.zeros((2, 0, 0)),
+    1.0,
+)  # the kernel's argument without faults
+
+
+class FaultSet:
+    """The support faults of a scenario, as the harmonic engine runs them (module docstring).
+
+    ``ring_len``: the length of the wheels' rings, which the faults' rings share."""
+
+    def __init__(self, scenario, fs_hz: float, n_lags: int, ring_len: int, use_cache: bool = True):
+        s = scenario
+        self.faults, self.fs = s.support_faults, fs_hz
+        tr = s.track
+        d = tr.spacing_m
+        self.x_m = positions(self.faults, d)
+        spec = trackside.SensorTableSpec(0.0, fs_hz, n_lags, FAULT_REACH_M)
+        table, self.cache_info = trackside.sensor_table(tr, spec, use_cache=use_cache)
+        rows, rel = table["rows"], table["rel"]
+        self.truncation = trackside.truncation(rows)
+        step = d / spec.phases
+        speed = s.speed_mps if s.kinematics == "moving" else 0.0
+        n_f = len(self.faults)
+        f2w = along_path(rows, step, speed, fs_hz)
+        ff = np.zeros((n_f, n_f, n_lags))
+        for a in range(n_f):
+            for g in range(n_f):  # at x_g after an impulse at x_a: g's row at x_a - x_g
+                r = int(round((self.x_m[a] - self.x_m[g] - rel[0]) / step))
+                if 0 <= r < rel.size:
+                    ff[a, g] = rows[r]
+        law, pad, bal, state = _laws(self.faults, tr, 1.0 / fs_hz)
+        self.arrays = fk.FaultArrays(
+            np.broadcast_to(rows, (n_f, *rows.shape)).copy(),
+            np.broadcast_to(f2w, (n_f, *rows.shape)).copy(),
+            ff,
+            self.x_m + rel[0],
+            np.array([step]),
+            law,
+            pad,
+            bal,
+            state,
+            np.zeros((n_f, ring_len)),
+            np.zeros(n_f),
+            np.zeros((n_f, fk.N_C)),
+            np.zeros((0, 0)),
+            np.zeros((2, n_f, 0)),
+            1.0 / fs_hz,
+        )
+        off = [abs(ff[a, g, 0]) / abs(ff[a, a, 0]) for a in range(n_f) for g in range(n_f) if g != a]
+        self.cross_lag0 = max(off, default=0.0)  # left out of the same-sample solve (faultkernels)
+        # of the last call [N]: the correction forces Phi on the rail, the faulted supports' R_f
+        self.forces = np.zeros((2, n_f, 0))
+
+    def __len__(self) -> int:
+        return len(self.faults)
+
+    def carry_from(self, old: FaultSet) -> None:
+        """Keep the supports' states and the rings of ``old`` (a change of speed or track)."""
+        ring = np.zeros_like(self.arrays.ring)
+        n = min(ring.shape[1], old.arrays.ring.shape[1])
+        ring[:, :n] = old.arrays.ring[:, :n]
+        self.arrays = self.arrays._replace(ring=ring, state=old.arrays.state)
+
+    def for_call(self, x: np.ndarray) -> fk.FaultArrays:
+        """The arrays for one kernel call over wheel positions ``x`` (n_w, n) [m]."""
+        self.forces = np.zeros((2, len(self), x.shape[1]))
+        return self.arrays._replace(x=np.ascontiguousarray(x), out=self.forces)
+
+    def sources(self, force: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The wheels' forces and positions (n_w, n) with the faults' correction forces at
+        their supports below: what the trackside sensors see."""
+        n = force.shape[1]
+        return np.vstack([force, self.forces[0]]), np.vstack([x, np.repeat(self.x_m[:, None], n, 1)])
+
+    def events(self, i0: int, x: np.ndarray, step_m: float) -> list[GroundTruthEvent]:
+        """A wheelset over a fault within engine samples i0 .. i0 + n - 1 (x: (n_w, n)
+        positions [m]; step_m the distance per sample): one event per passage."""
+        out = []
+        half = 0.5 * abs(step_m)
+        for k, (f, xf) in enumerate(zip(self.faults, self.x_m, strict=True)):
+            hit = (x >= xf - half) & (x < xf + half)
+            for a, j in zip(*np.nonzero(hit), strict=True):
+                n = i0 + int(j)
+                params = _parameters(f, xf)
+                out.append(
+                    GroundTruthEvent(f.type, int(a), n, n / self.fs, float(x[a, j]), k, params, self.fs)
+                )
+        return sorted(out, key=lambda e: (e.sample_index, e.wheelset))
+
+    def describe(self) -> dict:
+        return {
+            "support_faults": [_parameters(f, x) for f, x in zip(self.faults, self.x_m, strict=True)],
+            "fault_reach_m": FAULT_REACH_M,
+            "fault_truncation": self.truncation,
+            "fault_cross_lag0": self.cross_lag0,
+        }

@@ -1,0 +1,203 @@
+"""Support faults (docs/engine.md §6): the time-domain support against the periodic track's
+support stiffness, the voided sleeper's one-sided contact, and slow wheels over faulted
+supports against an independent finite-element rail with the seat removed."""
+
+import dataclasses
+import itertools
+
+import numpy as np
+import pytest
+from td_helpers import SMOOTH
+from test_statics import P0
+
+import rollnoise_core as rc
+from rollnoise_core import decay, supports, track
+from rollnoise_core.chunk import Chunk
+from rollnoise_core.damping import Damping
+from rollnoise_core.faultengine import support_law
+from rollnoise_core.sensors import TracksideSensor
+from rollnoise_core.supportfaults import MissingFastening, VoidedSleeper
+from rollnoise_core.timedomain import Simulator
+
+FS = 25600.0
+
+
+def _drive(law, pad, bal, u, closed_from=None):
+    """Step one support over the rail displacements u; its forces R and sleeper displacements."""
+    st = supports.rest_state(pad.shape[1], bal.shape[1], int(law[supports.LW_KIND]))
+    r, s = np.empty(u.size), np.empty(u.size)
+    dt = 1.0 / FS
+    for n, un in enumerate(u):
+        closed = st[supports.ST_CLOSED] != 0.0
+        _, _, s0, s1 = supports.coefficients(law, pad, bal, st, closed, dt)
+        if not supports.consistent(law, s0, s1, un, closed):
+            closed = not closed
+        r[n] = supports.commit(law, pad, bal, st, closed, un, dt)
+        s[n] = st[supports.ST_S]
+    return r, s
+
+
+@pytest.mark.parametrize("case", ["soft-300", "stiff-300"])
+def test_the_time_domain_support_has_the_periodic_tracks_support_stiffness(case):
+    """A sinusoidal rail displacement at the seat: R / u at steady state against
+    track.support_stiffness (the same Maxwell arms). The step's error is second order: within
+    1 % up to 1 kHz and 3 % at 2 kHz at 25.6 kHz (measured 0.34 %, 0.62 % and 2.2 %; 8.7 % at
+    4 kHz)."""
+    tr = rc.case(case).track
+    law, pad, bal = support_law(tr, 1.0 / FS)
+    for f, bound in ((20.0, 1e-3), (100.0, 0.01), (500.0, 0.01), (1000.0, 0.01), (2000.0, 0.03)):
+        t = np.arange(int(FS * (0.5 + 10 / f))) / FS
+        u = 1e-4 * np.sin(2 * np.pi * f * t)
+        r, _ = _drive(law, pad, bal, u)
+        tail = slice(int(0.5 * FS), None)  # the sleeper's transient decayed
+        ph = np.exp(-2j * np.pi * f * t[tail])
+        k = (r[tail] @ ph) / (u[tail] @ ph)
+        ref = track.support_stiffness(tr, [f])[0]
+        assert abs(k / ref - 1) < bound, (f, k, ref)
+
+
+def test_a_voided_sleeper_carries_nothing_until_its_gap_closes_then_continuously():
+    """The rail at the seat pushed down smoothly to 3 gaps over 2 s: the support force is zero
+    (the sleeper's inertia only, below 1e-3 of the final force) until the sleeper has moved
+    down by the gap, then rises with no step (no sample-to-sample change above 1e-3 of the
+    final force)."""
+    tr = rc.case("soft-300").track
+    gap = 1e-3
+    law, pad, bal = support_law(tr, 1.0 / FS, supports.ONE_SIDED, gap)
+    u = 1.5 * gap * (1.0 - np.cos(np.linspace(0.0, np.pi, int(2.0 * FS))))
+    r, s = _drive(law, pad, bal, u)
+    final = r[-1]
+    assert final > 0
+    open_ = s < gap * (1 - 1e-3)
+    assert open_[: u.size // 4].all() and not open_[-1]
+    assert np.abs(r[open_]).max() < 1e-3 * final
+    assert np.abs(np.diff(r)).max() < 1e-3 * final
+
+
+def test_a_lossless_voided_sleeper_bouncing_on_its_ballast_keeps_its_energy():
+    """No loss in pad and ballast, the rail held: the sleeper thrown down through its gap bounces
+    on the one-sided ballast; M v^2 / 2 + k_p s^2 / 2 + k_b (s - g)_+^2 / 2 stays within 0.5 %."""
+    tr = rc.case("soft-300").track
+    tr = tr.replace(pad=track.Pad(tr.pad.stiffness_npm, 0.0), ballast=track.Ballast(50e6, 0.0))
+    gap = 1e-4
+    law, pad, bal = support_law(tr, 1.0 / FS, supports.ONE_SIDED, gap)
+    assert pad.shape[1] == bal.shape[1] == 0
+    st = supports.rest_state(0, 0, supports.ONE_SIDED)
+    st[supports.ST_V] = 0.2  # swings 2.5e-4 m on the pad alone: through the gap
+    m, kp, kb = law[supports.LW_MASS], law[supports.LW_KP0], law[supports.LW_KB0]
+    energy, closures = [], 0
+    for _ in range(int(0.5 * FS)):
+        closed = st[supports.ST_CLOSED] != 0.0
+        _, _, s0, s1 = supports.coefficients(law, pad, bal, st, closed, 1.0 / FS)
+        if not supports.consistent(law, s0, s1, 0.0, closed):
+            closed = not closed
+            closures += closed
+        supports.commit(law, pad, bal, st, closed, 0.0, 1.0 / FS)
+        s, v = st[supports.ST_S], st[supports.ST_V]
+        energy.append(0.5 * m * v * v + 0.5 * kp * s * s + 0.5 * kb * max(s - gap, 0.0) ** 2)
+    energy = np.array(energy)
+    assert closures >= 10
+    assert np.abs(energy / energy[0] - 1).max() < 5e-3
+
+
+def _line(s, x_s: float) -> tuple[np.ndarray, np.ndarray]:
+    """The rail displacement at x_s (a trackside sensor) while one wheel passes, on a +-10 m
+    grid of wheel positions (16 per bay)."""
+    s = s.replace(sensors=(TracksideSensor("crib", x_s),), rail_roughness=SMOOTH)
+    sim = Simulator(s, seed=1)
+    n = int(np.ceil((x_s + 11.0 - sim.x_start) / s.speed_mps * sim.fs / 16384))
+    c = Chunk.concatenate([sim.advance(16384).streams["trackside/crib"] for _ in range(n)])
+    x = sim.x_start + s.speed_mps * (c.first_sample_index + np.arange(c.n_samples)) / c.fs_hz
+    h = s.track.spacing_m / 16
+    grid = x_s + np.arange(-int(10.0 / h), int(10.0 / h) + 1) * h
+    return np.interp(grid, x, c["rail_displacement"]), grid
+
+
+def _fe_line(tr, x_s, grid, removed=()):
+    """The static line at x_s of the FE rail (decay.fe_transfer_receptances) with real static
+    properties, the seats at ``removed`` [m] left out."""
+    kp = float(tr.pad.stiffness([0.0], tr.damping)[0].real)
+    kb = float(tr.ballast.stiffness([0.0], tr.damping)[0].real)
+    static = tr.replace(
+        rail=dataclasses.replace(tr.rail, loss_factor=0.0),
+        pad=track.Pad(kp, 0.0),
+        ballast=track.Ballast(kb, 0.0),
+        damping=Damping("viscous"),
+    )
+    fe = decay.fe_transfer_receptances(
+        static, [0.02], x_s, grid, elements_per_bay=16, bays_each_side=60, removed_m=removed
+    )
+    return P0 * fe[:, 0].real
+
+
+@pytest.mark.slow
+def test_slow_wheel_over_faulted_supports_follows_the_fe_rail():
+    """5 m/s over the soft-pad track, sensor 6/16 of a bay after support 20:
+    * a missing fastening at 20 against the FE rail with that seat removed: within 2 % of the
+      peak over +-10 m (measured 0.4 %);
+    * a voided sleeper with a 10 mm gap (more than the static deflection): the same;
+    * a voided sleeper with no gap against the healthy FE rail: within 1 % wherever the line
+      is above a tenth of its peak; where the rail lifts the one-sided support lets go, and the
+      difference there is bounded at 3 % of the peak (measured 1.8 %)."""
+    s = rc.case("soft-300").replace(speed_mps=5.0)
+    d = s.track.spacing_m
+    x_s = 20 * d + 6 / 16 * d
+    missing, grid = _line(s.replace(support_faults=(MissingFastening(20),)), x_s)
+    fe_missing = _fe_line(s.track, x_s, grid, [20 * d])
+    peak = np.abs(fe_missing).max()
+    assert np.abs(missing - fe_missing).max() < 0.02 * peak
+    wide, _ = _line(s.replace(support_faults=(VoidedSleeper(20, 0.01),)), x_s)
+    assert np.abs(wide - fe_missing).max() < 0.02 * peak
+    tight, _ = _line(s.replace(support_faults=(VoidedSleeper(20, 0.0),)), x_s)
+    fe = _fe_line(s.track, x_s, grid)
+    loaded = fe > 0.1 * fe.max()
+    assert np.abs(tight - fe)[loaded].max() < 0.01 * fe.max()
+    assert np.abs(tight - fe).max() < 0.03 * fe.max()
+
+
+def _coach(faults, **kw):
+    s = rc.case("stiff-200").replace(train=rc.train.preset("coach"), support_faults=faults)
+    return Simulator(s, seed=3, **kw)
+
+
+def test_faults_give_one_event_per_wheelset_passage_and_do_not_depend_on_chunking():
+    """A coach over three voided sleepers in a row: every wheelset passing every fault is an
+    event at the sample nearest to its centre over the support; two chunkings give the same
+    bits on every channel."""
+    faults = tuple(VoidedSleeper(n, 1e-3) for n in (30, 31, 32))
+    a, b = _coach(faults), _coach(faults)
+    n = int((32 * a.scenario.track.spacing_m + 21.5 + 1.0 - a.x_start) / a.scenario.speed_mps * a.fs)
+    n -= n % 1024
+    ca = Chunk.concatenate([a.advance(1024).chunk for _ in range(n // 1024)])
+    cb, done, events = [], 0, []
+    for size in itertools.cycle((333, 4096, 1000, 7777)):
+        if done == n:
+            break
+        sp = b.advance(min(size, n - done))
+        cb.append(sp.chunk)
+        events += sp.events
+        done += sp.n_samples
+    cb = Chunk.concatenate(cb)
+    np.testing.assert_array_equal(ca.data, cb.data)
+    assert len(events) == 3 * 4
+    d = a.scenario.track.spacing_m
+    for e in events:
+        x_f = faults[e.defect].support * d
+        assert e.type == "voided_sleeper" and abs(e.x_m - x_f) <= 0.5 * a.scenario.speed_mps / a.fs
+        assert cb[f"wheelset_{e.wheelset}/contact_position"][e.sample_index] == pytest.approx(e.x_m)
+    assert sorted((e.defect, e.wheelset) for e in events) == [(k, w) for k in range(3) for w in range(4)]
+
+
+def test_bad_support_faults_get_one_line_errors():
+    with pytest.raises(ValueError, match=r"^voided_sleeper gap_m = 0.02: must be in \[0, 0.01\] m"):
+        VoidedSleeper(3, 0.02)
+    slab = rc.case("stiff-300").track.replace(form="slab")
+    with pytest.raises(
+        ValueError, match=r"^support_faults\[0\] voided_sleeper: a slab track has no sleepers"
+    ):
+        rc.case("stiff-300").replace(track=slab, support_faults=(VoidedSleeper(3),))
+    with pytest.raises(ValueError, match=r"^support_faults\[1\] support = 3: support has two faults"):
+        rc.case("stiff-300").replace(support_faults=(VoidedSleeper(3), MissingFastening(3)))
+    s = rc.case("stiff-300").replace(support_faults=(MissingFastening(3),))
+    with pytest.raises(ValueError, match=r"^engine = 'table': support faults need the harmonic engine"):
+        Simulator(s, engine="table")
