@@ -22,6 +22,8 @@ from . import trackside
 from .defects import GroundTruthEvent
 from .supportfaults import FAULT_REACH_M, VoidedSleeper, positions
 
+REST_S = 0.25  # the faults rest once no wheel has been within their reach for this long [s]
+
 
 def support_law(tr, dt: float, kind: int = sp.NORMAL, gap_m: float = 0.0):
     """Parameters (supports.N_LW,), pad arms and ballast arms (2, n each) of one support of
@@ -85,6 +87,9 @@ NO_FAULTS = fk.FaultArrays(
     np.zeros((0, 1)),
     np.zeros(0),
     np.zeros((0, fk.N_C)),
+    np.zeros((3, 0, 0, fk.GROUP), np.int64),
+    np.zeros((6, 0, 0, fk.GROUP)),
+    np.array([1.0, -np.inf, 0.0]),
     np.zeros((0, 0)),
     np.zeros((2, 0, 0)),
     1.0,
@@ -117,10 +122,19 @@ class FaultSet:
                 if 0 <= r < rel.size:
                     ff[a, g] = rows[r]
         law, pad, bal, state = _laws(self.faults, tr, 1.0 / fs_hz)
+        n_rows, n_w = rows.shape[0], len(s.wheelsets)
+        tables = np.zeros((2, n_f, n_rows + 2, n_lags + fk.GROUP))  # + zero rows and lags
+        tables[0, :, :n_rows, :n_lags] = rows
+        tables[1, :, :n_rows, :n_lags] = f2w
+        ff_padded = np.zeros((n_f, n_f + 2, n_lags + fk.GROUP))  # + zero rows and lags
+        ff_padded[:, :n_f, :n_lags] = ff
+        rec_rows = np.zeros((3, n_f, max(n_w, n_f), fk.GROUP), np.int64)
+        rec_wts = np.zeros((6, n_f, max(n_w, n_f), fk.GROUP))
+        fk.reset(rec_rows, rec_wts, n_rows, n_f)
         self.arrays = fk.FaultArrays(
-            np.broadcast_to(rows, (n_f, *rows.shape)).copy(),
-            np.broadcast_to(f2w, (n_f, *rows.shape)).copy(),
-            ff,
+            tables[0],
+            tables[1],
+            ff_padded,
             self.x_m + rel[0],
             np.array([step]),
             law,
@@ -130,6 +144,9 @@ class FaultSet:
             np.zeros((n_f, ring_len)),
             np.zeros(n_f),
             np.zeros((n_f, fk.N_C)),
+            rec_rows,
+            rec_wts,
+            np.array([1.0, -np.inf, round(REST_S * fs_hz)]),
             np.zeros((0, 0)),
             np.zeros((2, n_f, 0)),
             1.0 / fs_hz,
@@ -143,11 +160,12 @@ class FaultSet:
         return len(self.faults)
 
     def carry_from(self, old: FaultSet) -> None:
-        """Keep the supports' states and the rings of ``old`` (a change of speed or track)."""
+        """Keep the supports' states, the rings and the rest mode of ``old`` (a change of speed
+        or track)."""
         ring = np.zeros_like(self.arrays.ring)
         n = min(ring.shape[1], old.arrays.ring.shape[1])
         ring[:, :n] = old.arrays.ring[:, :n]
-        self.arrays = self.arrays._replace(ring=ring, state=old.arrays.state)
+        self.arrays = self.arrays._replace(ring=ring, state=old.arrays.state, mode=old.arrays.mode)
 
     def for_call(self, x: np.ndarray) -> fk.FaultArrays:
         """The arrays for one kernel call over wheel positions ``x`` (n_w, n) [m]."""

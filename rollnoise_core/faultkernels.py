@@ -28,127 +28,218 @@ from __future__ import annotations
 
 from collections import namedtuple
 
-from numba import njit
+from numba import njit, uint64
 
 from . import supports as sp
 
+GROUP = 4  # kernels.GROUP: the samples whose later lags go into the rings in one pass
+
 # x: (n_w, n) wheel positions [m] of the call; out: (2, n_f, n) the correction forces Phi and
 # the faulted supports' forces R_f [N]
-FaultArrays = namedtuple("FaultArrays", "w2f f2w ff x0 step law pad bal state ring acc coef x out dt")
+# rows (3, n_f, max(n_w, n_f), GROUP) int64 and wts (6, ...) float: the group's records for
+# group_pass (wheel -> fault rows and weights, fault -> wheel, fault -> fault)
+FaultArrays = namedtuple(
+    "FaultArrays", "w2f f2w ff x0 step law pad bal state ring acc coef rows wts mode x out dt"
+)
 C_D0 = 0  # rho0_h - rho0_f
 C_D1 = 1  # rho1_h - rho1_f
 C_DEN = 2  # 1 - (rho1_h - rho1_f) ff[f, f, 0]
 C_CLOSED = 3  # the faulted support's branch
 N_C = 4
+M_IDLE = 0  # mode: the faults rest (begin)
+M_NEAR = 1  # the last sample with a wheel within their reach
+M_REST = 2  # samples without one after which they rest
+
+
+# The functions take the arrays of FaultArrays one by one (run_harmonic takes them out of the
+# tuple once): a field read from the tuple in the sample loop costs a reference count, 0.5 us
+# per sample and fault, more than the arithmetic.
 
 
 @njit(cache=True, inline="always")
-def _row(fa, f, x):
+def _row(x0, step, n_rows, f, x):
     """Row index and weight of position x in fault f's tables (-1: out of reach)."""
-    pos = (x - fa.x0[f]) / fa.step[0]
-    if pos < 0.0 or pos >= fa.w2f.shape[1] - 1:
+    pos = (x - x0[f]) / step
+    if pos < 0.0 or pos >= n_rows - 1:
         return -1, 0.0
     b = int(pos)
     return b, pos - b
 
 
+@njit(cache=True, inline="always", fastmath={"contract"})
+def _pass(ring, r, hh, table, t, rows, wts, i_row, i_a, f, a, n):
+    """``ring[r, hh + p] += sum_k wts[i_a, f, a, k] table[t, rows_k, G + p - k] +
+    wts[i_a + 1, f, a, k] table[t, rows_k + 1, G + p - k]`` for 0 <= p < n, rows_k =
+    ``rows[i_row, f, a, k]``: a group's lags from G - k on (kernels._scatter's pass)."""
+    r0, r1, r2, r3 = rows[i_row, f, a, 0], rows[i_row, f, a, 1], rows[i_row, f, a, 2], rows[i_row, f, a, 3]
+    a0, a1, a2, a3 = wts[i_a, f, a, 0], wts[i_a, f, a, 1], wts[i_a, f, a, 2], wts[i_a, f, a, 3]
+    b0, b1, b2, b3 = (
+        wts[i_a + 1, f, a, 0],
+        wts[i_a + 1, f, a, 1],
+        wts[i_a + 1, f, a, 2],
+        wts[i_a + 1, f, a, 3],
+    )
+    if (
+        a0 == 0.0
+        and a1 == 0.0
+        and a2 == 0.0
+        and a3 == 0.0
+        and b0 == 0.0
+        and b1 == 0.0
+        and b2 == 0.0
+        and b3 == 0.0
+    ):
+        return
+    hp = uint64(hh)
+    for p in range(uint64(n)):  # unsigned: no negative-index wraparound
+        ring[r, hp + p] += (
+            a0 * table[t, r0, p + uint64(4)]
+            + b0 * table[t, r0 + 1, p + uint64(4)]
+            + a1 * table[t, r1, p + uint64(3)]
+            + b1 * table[t, r1 + 1, p + uint64(3)]
+            + a2 * table[t, r2, p + uint64(2)]
+            + b2 * table[t, r2 + 1, p + uint64(2)]
+            + a3 * table[t, r3, p + uint64(1)]
+            + b3 * table[t, r3 + 1, p + uint64(1)]
+        )
+
+
 @njit(cache=True, inline="always")
-def _set_coef(fa, f, closed):
-    law, pad, bal, st = fa.law[f], fa.pad[f], fa.bal[f], fa.state[f]
-    h0, h1, _, _ = sp.coefficients(law[0], pad[0], bal[0], st[0], True, fa.dt)
-    r0, r1, _, _ = sp.coefficients(law[1], pad[1], bal[1], st[1], closed, fa.dt)
-    c = fa.coef[f]
-    c[C_D0], c[C_D1] = h0 - r0, h1 - r1
-    c[C_DEN] = 1.0 - c[C_D1] * fa.ff[f, f, 0]
-    c[C_CLOSED] = 1.0 if closed else 0.0
+def _set_coef(law, pad, bal, state, coef, ff, f, closed, dt):
+    h0, h1, _, _ = sp.coefficients(law, pad, bal, state, f, 0, True, dt)
+    r0, r1, _, _ = sp.coefficients(law, pad, bal, state, f, 1, closed, dt)
+    coef[f, C_D0], coef[f, C_D1] = h0 - r0, h1 - r1
+    coef[f, C_DEN] = 1.0 - coef[f, C_D1] * ff[f, f, 0]
+    coef[f, C_CLOSED] = 1.0 if closed else 0.0
 
 
-@njit(cache=True)
-def begin(fa):
-    """Start of a sample: each fault's law on its current branch, no wheel force yet."""
-    for f in range(fa.law.shape[0]):
-        _set_coef(fa, f, fa.state[f, 1, sp.ST_CLOSED] != 0.0)
-        fa.acc[f] = 0.0
+@njit(cache=True, inline="always")
+def begin(w2f, x0, step, law, pad, bal, state, coef, ff, ring, acc, mode, xs, i, g, active, dt):
+    """Start of sample i (absolute index g): whether the faults take part. They rest (skipped,
+    force 0) from the start until a wheel comes within reach, and again once no wheel has been
+    within reach of any of them for ``mode[M_REST]`` samples, when their states and rings are
+    set back to rest. Otherwise each fault's law on its current branch, no wheel force yet."""
+    n_f, n_rows = law.shape[0], w2f.shape[1] - 2
+    for a in range(xs.shape[0]):
+        if active[a]:
+            for f in range(n_f):
+                if _row(x0, step, n_rows, f, xs[a, i])[0] >= 0:
+                    mode[M_IDLE], mode[M_NEAR] = 0.0, g
+    if mode[M_IDLE] != 0.0:
+        return False
+    if g - mode[M_NEAR] > mode[M_REST]:
+        for f in range(n_f):
+            for m in range(2):
+                state[f, m] = 0.0
+                state[f, m, sp.ST_CLOSED] = 0.0 if law[f, m, sp.LW_KIND] == sp.ONE_SIDED else 1.0
+        ring[:] = 0.0
+        mode[M_IDLE] = 1.0
+        return False
+    for f in range(n_f):
+        _set_coef(law, pad, bal, state, coef, ff, f, state[f, 1, sp.ST_CLOSED] != 0.0, dt)
+        acc[f] = 0.0
+    return True
 
 
-@njit(cache=True)
-def wheel_terms(fa, hk, x):
+@njit(cache=True, inline="always")
+def wheel_terms(w2f, x0, step, coef, ring, acc, hk, x):
     """(dy, dc) for a wheel at x about to be solved: the rail displacement the faults add
     at this sample from what is known, and their same-sample compliance [m/N]."""
     dy, dc = 0.0, 0.0
-    for f in range(fa.law.shape[0]):
-        b, w = _row(fa, f, x)
+    for f in range(coef.shape[0]):
+        b, w = _row(x0, step, w2f.shape[1], f, x)
         if b < 0:
             continue
-        w0 = (1.0 - w) * fa.w2f[f, b, 0] + w * fa.w2f[f, b + 1, 0]
+        w0 = (1.0 - w) * w2f[f, b, 0] + w * w2f[f, b + 1, 0]
         if w0 == 0.0:
             continue
-        c = fa.coef[f]
-        dy += w0 * (c[C_D0] + c[C_D1] * (fa.ring[f, hk] + fa.acc[f])) / c[C_DEN]
-        dc += w0 * w0 * c[C_D1] / c[C_DEN]
+        dy += w0 * (coef[f, C_D0] + coef[f, C_D1] * (ring[f, hk] + acc[f])) / coef[f, C_DEN]
+        dc += w0 * w0 * coef[f, C_D1] / coef[f, C_DEN]
     return dy, dc
 
 
-@njit(cache=True, fastmath={"contract"})
-def wheel_force(fa, hk, x, force):
-    """A wheel's force of this sample into the faults' displacements (lag 0 now, the rest
-    into their rings)."""
-    n_lags = fa.w2f.shape[2]
-    for f in range(fa.law.shape[0]):
-        b, w = _row(fa, f, x)
+@njit(cache=True, inline="always", fastmath={"contract"})
+def wheel_force(w2f, x0, step, ring, acc, rows, wts, hk, k, a, x, force):
+    """Wheel a's force of sample k of the group into the faults' displacements: lag 0 now,
+    the lags inside the group directly, the rest recorded for :func:`group_pass`."""
+    for f in range(ring.shape[0]):
+        b, w = _row(x0, step, w2f.shape[1] - 2, f, x)
         if b < 0:
             continue
         ca, cb = force * (1.0 - w), force * w
-        t = fa.w2f[f]
-        fa.acc[f] += ca * t[b, 0] + cb * t[b + 1, 0]
-        ring = fa.ring[f]
-        for j in range(1, n_lags):
-            ring[hk + j] += ca * t[b, j] + cb * t[b + 1, j]
+        acc[f] += ca * w2f[f, b, 0] + cb * w2f[f, b + 1, 0]
+        for j in range(1, GROUP - k):
+            ring[f, hk + j] += ca * w2f[f, b, j] + cb * w2f[f, b + 1, j]
+        rows[0, f, a, k], wts[0, f, a, k], wts[1, f, a, k] = b, ca, cb
 
 
-@njit(cache=True, fastmath={"contract"})
-def finish(fa, hk, i, rings, active):
-    """End of sample i (ring slot hk): every fault's force, its law advanced, and its effect
-    on the wheels' ``rings`` and the faults' from lag 1 on (lag 0 is in the wheels' solve,
-    :func:`wheel_terms`)."""
-    n_f, n_lags = fa.law.shape[0], fa.w2f.shape[2]
+@njit(cache=True, inline="always", fastmath={"contract"})
+def finish(
+    f2w, ff, x0, step, law, pad, bal, state, coef, ring, acc, rows, wts, xs, out, dt, hk, k, i, rings, active
+):
+    """End of sample i, sample k of the group (ring slot hk; wheel positions ``xs[:, i]``):
+    every fault's force into ``out``, its law advanced, and its effect on the wheels'
+    ``rings`` and the faults' from lag 1 on: inside the group directly, the rest recorded for
+    :func:`group_pass` (lag 0 is in the wheels' solve, :func:`wheel_terms`)."""
+    n_f = law.shape[0]
     for f in range(n_f):
-        law, pad, bal, st, c = fa.law[f], fa.pad[f], fa.bal[f], fa.state[f], fa.coef[f]
-        u_known = fa.ring[f, hk] + fa.acc[f]
-        closed = c[C_CLOSED] != 0.0
-        phi = (c[C_D0] + c[C_D1] * u_known) / c[C_DEN]
-        u = u_known + fa.ff[f, f, 0] * phi
-        _, _, s0, s1 = sp.coefficients(law[1], pad[1], bal[1], st[1], closed, fa.dt)
-        if not sp.consistent(law[1], s0, s1, u, closed):
+        u_known = ring[f, hk] + acc[f]
+        closed = coef[f, C_CLOSED] != 0.0
+        phi = (coef[f, C_D0] + coef[f, C_D1] * u_known) / coef[f, C_DEN]
+        u = u_known + ff[f, f, 0] * phi
+        _, _, s0, s1 = sp.coefficients(law, pad, bal, state, f, 1, closed, dt)
+        if not sp.consistent(law, f, 1, s0, s1, u, closed):
             closed = not closed
-            _set_coef(fa, f, closed)
-            phi = (c[C_D0] + c[C_D1] * u_known) / c[C_DEN]
-            u = u_known + fa.ff[f, f, 0] * phi
-        r_h = sp.commit(law[0], pad[0], bal[0], st[0], True, u, fa.dt)
-        r_f = sp.commit(law[1], pad[1], bal[1], st[1], closed, u, fa.dt)
+            _set_coef(law, pad, bal, state, coef, ff, f, closed, dt)
+            phi = (coef[f, C_D0] + coef[f, C_D1] * u_known) / coef[f, C_DEN]
+            u = u_known + ff[f, f, 0] * phi
+        r_h = sp.commit(law, pad, bal, state, f, 0, True, u, dt)
+        r_f = sp.commit(law, pad, bal, state, f, 1, closed, u, dt)
         phi = r_h - r_f
-        fa.out[0, f, i] = phi
-        fa.out[1, f, i] = r_f
+        out[0, f, i] = phi
+        out[1, f, i] = r_f
         for g in range(n_f):
-            ring, t = fa.ring[g], fa.ff[f, g]
-            for j in range(1, n_lags):
-                ring[hk + j] += phi * t[j]
+            for j in range(1, GROUP - k):
+                ring[g, hk + j] += phi * ff[f, g, j]
+            rows[2, f, g, k], wts[4, f, g, k] = g, phi
         for a in range(rings.shape[0]):
             if not active[a]:
                 continue
-            b, w = _row(fa, f, fa.x[a, i])
+            b, w = _row(x0, step, f2w.shape[1] - 2, f, xs[a, i])
             if b < 0:
                 continue
             ca, cb = phi * (1.0 - w), phi * w
-            t = fa.f2w[f]
-            ring = rings[a]
-            for j in range(1, n_lags):
-                ring[hk + j] += ca * t[b, j] + cb * t[b + 1, j]
+            for j in range(1, GROUP - k):
+                rings[a, hk + j] += ca * f2w[f, b, j] + cb * f2w[f, b + 1, j]
+            rows[1, f, a, k], wts[2, f, a, k], wts[3, f, a, k] = b, ca, cb
+
+
+@njit(cache=True, inline="always")
+def group_pass(w2f, f2w, ff, ring, rows, wts, hh, rings):
+    """After a group (its next ring slot hh): the recorded lags from the group's end on,
+    wheels into faults, faults into wheels and faults into faults; the records reset to zero
+    weights on the tables' zero rows."""
+    n_f, n_w, n = ring.shape[0], rings.shape[0], w2f.shape[2] - GROUP - 1
+    for f in range(n_f):
+        for a in range(n_w):
+            _pass(ring, f, hh, w2f, f, rows, wts, 0, 0, f, a, n)
+            _pass(rings, a, hh, f2w, f, rows, wts, 1, 2, f, a, n)
+        for g in range(n_f):
+            _pass(ring, g, hh, ff, f, rows, wts, 2, 4, f, g, n)
+    reset(rows, wts, w2f.shape[1] - 2, ff.shape[1] - 1)
 
 
 @njit(cache=True)
-def shift(fa, h, keep):
+def reset(rows, wts, zero_row, zero_ff):
+    """No recorded lags: every weight zero, every row a zero row of its table."""
+    wts[:] = 0.0
+    rows[:2] = zero_row
+    rows[2] = zero_ff
+
+
+@njit(cache=True, inline="always")
+def shift(ring, h, keep):
     """The faults' rings back to the start with the wheels' (kernels.run_harmonic)."""
-    for f in range(fa.ring.shape[0]):
-        fa.ring[f, :keep] = fa.ring[f, h : h + keep]
-        fa.ring[f, keep:] = 0.0
+    for f in range(ring.shape[0]):
+        ring[f, :keep] = ring[f, h : h + keep]
+        ring[f, keep:] = 0.0

@@ -127,7 +127,7 @@ def wheel_gain(z, lo, hi):
 # Table engine
 
 
-GROUP = 4  # samples whose scatter into the rail ring is done in one pass
+GROUP = fk.GROUP  # samples whose scatter into the rail ring is done in one pass (4)
 
 
 @njit(cache=True, fastmath={"contract"})
@@ -435,7 +435,14 @@ def run_harmonic(model, inp, head, banks, wheel, params, state, out, faults):
     keep = ring.shape[1] - block  # ring samples carried over at a shift
     hist_n = amp.shape[2]
     n_groups = qx.shape[1]
-    n_f = faults.law.shape[0]
+    f_w2f, f_f2w, f_ff, f_x0, f_law, f_pad, f_bal = (
+        faults.w2f, faults.f2w, faults.ff, faults.x0, faults.law, faults.pad, faults.bal
+    )  # fmt: skip
+    f_state, f_ring, f_acc, f_coef = faults.state, faults.ring, faults.acc, faults.coef
+    f_rows, f_wts, f_mode, f_x, f_out = faults.rows, faults.wts, faults.mode, faults.x, faults.out
+    f_step, f_dt = faults.step[0], faults.dt
+    n_f = f_law.shape[0]
+    live = False  # the faults take part in this sample (faultkernels.begin)
     y_tail = np.zeros(n_w)
     b_wheel = np.empty(n_w)
     for a in range(n_w):
@@ -460,6 +467,7 @@ def run_harmonic(model, inp, head, banks, wheel, params, state, out, faults):
         late[q] = run[q] and qx[Q_DELAY, q] >= span
     tails = np.zeros((n_w, span))
     for i0 in range(0, n, GROUP):
+        group_live = False
         t0 = i0 % span
         if t0 == 0:
             _late_tails(bk, qx, late, amp, theta_h, slot, g0 + i0, min(span, n - i0), tails)
@@ -483,7 +491,11 @@ def run_harmonic(model, inp, head, banks, wheel, params, state, out, faults):
                     bk, qx[Q_LO, q], qx[Q_HI, q], amp[0, src, d_slot], amp[1, src, d_slot]
                 )
             if n_f:
-                fk.begin(faults)
+                live = fk.begin(
+                    f_w2f, f_x0, f_step, f_law, f_pad, f_bal, f_state, f_coef, f_ff, f_ring, f_acc,
+                    f_mode, f_x, i, g, active, f_dt,
+                )  # fmt: skip
+                group_live |= live
             for a in range(n_w):
                 if not active[a]:
                     continue
@@ -499,8 +511,8 @@ def run_harmonic(model, inp, head, banks, wheel, params, state, out, faults):
                 if ramp:
                     c0 = s * c0 + (1.0 - s) * hbar[0]
                 y_pred = ring[a, h + k] + state[a, S_CARRY] + y_tail[a]
-                if n_f:
-                    dy, dc = fk.wheel_terms(faults, h + k, faults.x[a, i])
+                if live:
+                    dy, dc = fk.wheel_terms(f_w2f, f_x0, f_step, f_coef, f_ring, f_acc, h + k, f_x[a, i])
                     y_pred += dy
                     c0 += dc
                 if not ramp:
@@ -527,8 +539,10 @@ def run_harmonic(model, inp, head, banks, wheel, params, state, out, faults):
                 state[a, S_U], state[a, S_D], state[a, S_G] = u_, d_, g_
                 if f == 0.0 and model == HERTZ:
                     lost += 1
-                if n_f:
-                    fk.wheel_force(faults, h + k, faults.x[a, i], f)
+                if live:
+                    fk.wheel_force(
+                        f_w2f, f_x0, f_step, f_ring, f_acc, f_rows, f_wts, h + k, k, a, f_x[a, i], f
+                    )
                 fs[a, k] = f
                 o_force[a, i] = f
                 o_rail[a, i] = y_pred + c0 * f
@@ -553,8 +567,11 @@ def run_harmonic(model, inp, head, banks, wheel, params, state, out, faults):
                 state[a, S_RIG_A] += p0 - f
                 state[a, S_RIG_B] += state[a, S_RIG_A]
                 state[a, S_A_MODES] = _advance_modes(z, start[a], start[a + 1], f)
-            if n_f:
-                fk.finish(faults, h + k, i, ring, active)
+            if live:
+                fk.finish(
+                    f_f2w, f_ff, f_x0, f_step, f_law, f_pad, f_bal, f_state, f_coef, f_ring, f_acc,
+                    f_rows, f_wts, f_x, f_out, f_dt, h + k, k, i, ring, active,
+                )  # fmt: skip
             slot += 1
             if slot == hist_n:
                 slot = 0
@@ -590,13 +607,15 @@ def run_harmonic(model, inp, head, banks, wheel, params, state, out, faults):
                     ca[k] = fs[b_src, k] * (1.0 - blend[b_src, i0 + k])
                     cb[k] = 0.0
                 _scatter(ring[a], hh, xtable[c], xrows, ca, cb, lo, hi)
+        if group_live:
+            fk.group_pass(f_w2f, f_f2w, f_ff, f_ring, f_rows, f_wts, hh, ring)
         h += GROUP
         if h >= block:
             for a in range(n_w):
                 ring[a, :keep] = ring[a, h : h + keep]
                 ring[a, keep:] = 0.0
             if n_f:
-                fk.shift(faults, h, keep)
+                fk.shift(f_ring, h, keep)
             h = 0
     head.index[0] = h
     return lost

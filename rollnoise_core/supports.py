@@ -67,81 +67,89 @@ def rest_state(n_pad: int, n_ballast: int, kind: int) -> np.ndarray:
     return st
 
 
+# The kernels index the arrays of all faults (law (n_f, 2, N_LW), arms (n_f, 2, 2, n), states
+# (n_f, 2, N_ST + n_pad + n_ballast)) at fault f and model m (0: healthy, 1: faulted): no
+# views, whose reference counts cost more than the arithmetic in the engine's sample loop.
+
+
 @njit(cache=True, inline="always")
-def _arm_sums(arms, st, lo, n, x_prev):
-    """sum a_i q_i - kappa_i x_prev and sum kappa_i over arms lo .. lo + n of the state."""
+def _arm_sums(arms, st, f, m, lo, x_prev):
+    """sum a_i q_i - kappa_i x_prev and sum kappa_i over the arms of ``arms[f, m]``, whose
+    states start at ST_ARMS + lo."""
     known, gain = 0.0, 0.0
-    for i in range(n):
-        known += arms[AR_A, i] * st[ST_ARMS + lo + i] - arms[AR_K, i] * x_prev
-        gain += arms[AR_K, i]
+    for i in range(arms.shape[3]):
+        known += arms[f, m, AR_A, i] * st[f, m, ST_ARMS + lo + i] - arms[f, m, AR_K, i] * x_prev
+        gain += arms[f, m, AR_K, i]
     return known, gain
 
 
-@njit(cache=True)
-def coefficients(law, pad, bal, st, closed, dt):
+@njit(cache=True, inline="always")
+def coefficients(law, pad, bal, st, f, m, closed, dt):
     """``(rho0, rho1, sigma0, sigma1)``: R_n = rho0 + rho1 u_n and s_n = sigma0 + sigma1 u_n
-    for the step from ``st`` with the ballast branch ``closed`` (module docstring)."""
-    if law[LW_KIND] == NONE:
+    for the step of support (f, m) from its state with the ballast branch ``closed`` (module
+    docstring)."""
+    if law[f, m, LW_KIND] == NONE:
         return 0.0, 0.0, 0.0, 0.0
-    n_p = pad.shape[1]
-    p_known, p_gain = _arm_sums(pad, st, 0, n_p, st[ST_E])
-    kp = law[LW_KP0] + p_gain
-    m = law[LW_MASS]
-    if m == 0.0:  # slab: the pad on rigid ground
+    p_known, p_gain = _arm_sums(pad, st, f, m, 0, st[f, m, ST_E])
+    kp = law[f, m, LW_KP0] + p_gain
+    mass = law[f, m, LW_MASS]
+    if mass == 0.0:  # slab: the pad on rigid ground
         return p_known, kp, 0.0, 0.0
     b_known, kb = 0.0, 0.0
     if closed:
-        b_known, b_gain = _arm_sums(bal, st, n_p, bal.shape[1], st[ST_S])
-        kb = law[LW_KB0] + b_gain
-        b_known -= law[LW_KB0] * law[LW_GAP]
-    mass = 4.0 * m / (dt * dt)
-    den = mass + kp + kb
-    s_hat = st[ST_S] + dt * st[ST_V]
+        b_known, b_gain = _arm_sums(bal, st, f, m, pad.shape[3], st[f, m, ST_S])
+        kb = law[f, m, LW_KB0] + b_gain
+        b_known -= law[f, m, LW_KB0] * law[f, m, LW_GAP]
+    inertia = 4.0 * mass / (dt * dt)
+    den = inertia + kp + kb
+    s_hat = st[f, m, ST_S] + dt * st[f, m, ST_V]
     sigma1 = kp / den
     # pad force P = p_known + kp (u - s); ballast B = b_known + kb s; M a = P - B
-    sigma0 = (mass * s_hat + m * st[ST_A] + p_known - b_known) / den
+    sigma0 = (inertia * s_hat + mass * st[f, m, ST_A] + p_known - b_known) / den
     return p_known - kp * sigma0, kp * (1.0 - sigma1), sigma0, sigma1
 
 
-@njit(cache=True)
-def commit(law, pad, bal, st, closed, u, dt):
-    """Advance ``st`` by one step with rail displacement ``u`` on branch ``closed``; returns R."""
-    if law[LW_KIND] == NONE:
+@njit(cache=True, inline="always")
+def commit(law, pad, bal, st, f, m, closed, u, dt):
+    """Advance support (f, m) by one step with rail displacement ``u`` on branch ``closed``;
+    returns its force R."""
+    if law[f, m, LW_KIND] == NONE:
         return 0.0
-    n_p, n_b = pad.shape[1], bal.shape[1]
-    _, _, sigma0, sigma1 = coefficients(law, pad, bal, st, closed, dt)
+    n_p = pad.shape[3]
+    _, _, sigma0, sigma1 = coefficients(law, pad, bal, st, f, m, closed, dt)
     s = sigma0 + sigma1 * u
     e = u - s
-    p = law[LW_KP0] * e
+    p = law[f, m, LW_KP0] * e
     for i in range(n_p):
-        q = pad[AR_A, i] * st[ST_ARMS + i] + pad[AR_K, i] * (e - st[ST_E])
-        st[ST_ARMS + i] = q
+        q = pad[f, m, AR_A, i] * st[f, m, ST_ARMS + i] + pad[f, m, AR_K, i] * (e - st[f, m, ST_E])
+        st[f, m, ST_ARMS + i] = q
         p += q
-    st[ST_E] = e
-    m = law[LW_MASS]
-    if m == 0.0:
+    st[f, m, ST_E] = e
+    mass = law[f, m, LW_MASS]
+    if mass == 0.0:
         return p
     b = 0.0
-    for i in range(n_b):
+    for i in range(bal.shape[3]):
         j = ST_ARMS + n_p + i
-        r = bal[AR_A, i] * st[j]
+        r = bal[f, m, AR_A, i] * st[f, m, j]
         if closed:
-            r += bal[AR_K, i] * (s - st[ST_S])
-        st[j] = r
+            r += bal[f, m, AR_K, i] * (s - st[f, m, ST_S])
+        st[f, m, j] = r
         b += r
-    b = b + law[LW_KB0] * (s - law[LW_GAP]) if closed else 0.0
-    a = (p - b) / m
-    st[ST_V] += 0.5 * dt * (st[ST_A] + a)
-    st[ST_A] = a
-    st[ST_S] = s
-    st[ST_CLOSED] = 1.0 if closed else 0.0
+    b = b + law[f, m, LW_KB0] * (s - law[f, m, LW_GAP]) if closed else 0.0
+    a = (p - b) / mass
+    st[f, m, ST_V] += 0.5 * dt * (st[f, m, ST_A] + a)
+    st[f, m, ST_A] = a
+    st[f, m, ST_S] = s
+    st[f, m, ST_CLOSED] = 1.0 if closed else 0.0
     return p
 
 
-@njit(cache=True)
-def consistent(law, sigma0, sigma1, u, closed) -> bool:
-    """Is branch ``closed`` consistent with the sleeper displacement it gives for ``u``?"""
-    if law[LW_KIND] != ONE_SIDED:
+@njit(cache=True, inline="always")
+def consistent(law, f, m, sigma0, sigma1, u, closed) -> bool:
+    """Is branch ``closed`` of support (f, m) consistent with the sleeper displacement it
+    gives for ``u``?"""
+    if law[f, m, LW_KIND] != ONE_SIDED:
         return True
     s = sigma0 + sigma1 * u
-    return (s >= law[LW_GAP]) == closed
+    return (s >= law[f, m, LW_GAP]) == closed

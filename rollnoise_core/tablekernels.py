@@ -220,7 +220,15 @@ def _group_rows(force, pos, a, g0, x0, step, n_rows, rows, ca, cb) -> bool:
     """The table rows of wheel ``a``'s group of GROUP samples from ``g0`` (row ``(pos - x0) /
     step``, blended linearly) and its forces split onto them: ``rows``, ``ca`` (row b, weight
     1 - w), ``cb`` (row b + 1, weight w). False when a position lies off the rows
-    (``0 <= r < n_rows - 1`` fails): the group then counts for nothing."""
+    (``0 <= r < n_rows - 1`` fails) or every force is zero (a resting support fault, a wheel
+    off the rail): the group then counts for nothing."""
+    if (
+        force[a, g0] == 0.0
+        and force[a, g0 + 1] == 0.0
+        and force[a, g0 + 2] == 0.0
+        and force[a, g0 + 3] == 0.0
+    ):
+        return False
     for k in range(GROUP):
         r = (pos[a, g0 + k] - x0) / step
         if not (0.0 <= r < n_rows - 1):

@@ -22,18 +22,30 @@ from rollnoise_core.timedomain import Simulator
 FS = 25600.0
 
 
-def _drive(law, pad, bal, u, closed_from=None):
-    """Step one support over the rail displacements u; its forces R and sleeper displacements."""
+def _one(law, pad, bal):
+    """One support as the kernels take it: fault 0, model 0, and its state at rest."""
     st = supports.rest_state(pad.shape[1], bal.shape[1], int(law[supports.LW_KIND]))
+    return law[None, None], pad[None, None], bal[None, None], st[None, None]
+
+
+def _step(arrays, u, dt=1.0 / FS):
+    """One step of the support at rail displacement u, switching the branch where the
+    current one is inconsistent (as faultkernels.finish does); whether it switched."""
+    law, pad, bal, st = arrays
+    closed = st[0, 0, supports.ST_CLOSED] != 0.0
+    _, _, s0, s1 = supports.coefficients(law, pad, bal, st, 0, 0, closed, dt)
+    switch = not supports.consistent(law, 0, 0, s0, s1, u, closed)
+    closed ^= switch
+    return supports.commit(law, pad, bal, st, 0, 0, closed, u, dt), switch and closed
+
+
+def _drive(law, pad, bal, u):
+    """Step one support over the rail displacements u; its forces R and sleeper displacements."""
+    arrays = _one(law, pad, bal)
     r, s = np.empty(u.size), np.empty(u.size)
-    dt = 1.0 / FS
     for n, un in enumerate(u):
-        closed = st[supports.ST_CLOSED] != 0.0
-        _, _, s0, s1 = supports.coefficients(law, pad, bal, st, closed, dt)
-        if not supports.consistent(law, s0, s1, un, closed):
-            closed = not closed
-        r[n] = supports.commit(law, pad, bal, st, closed, un, dt)
-        s[n] = st[supports.ST_S]
+        r[n], _ = _step(arrays, un)
+        s[n] = arrays[3][0, 0, supports.ST_S]
     return r, s
 
 
@@ -82,17 +94,13 @@ def test_a_lossless_voided_sleeper_bouncing_on_its_ballast_keeps_its_energy():
     gap = 1e-4
     law, pad, bal = support_law(tr, 1.0 / FS, supports.ONE_SIDED, gap)
     assert pad.shape[1] == bal.shape[1] == 0
-    st = supports.rest_state(0, 0, supports.ONE_SIDED)
+    arrays = _one(law, pad, bal)
+    st = arrays[3][0, 0]
     st[supports.ST_V] = 0.2  # swings 2.5e-4 m on the pad alone: through the gap
     m, kp, kb = law[supports.LW_MASS], law[supports.LW_KP0], law[supports.LW_KB0]
     energy, closures = [], 0
     for _ in range(int(0.5 * FS)):
-        closed = st[supports.ST_CLOSED] != 0.0
-        _, _, s0, s1 = supports.coefficients(law, pad, bal, st, closed, 1.0 / FS)
-        if not supports.consistent(law, s0, s1, 0.0, closed):
-            closed = not closed
-            closures += closed
-        supports.commit(law, pad, bal, st, closed, 0.0, 1.0 / FS)
+        closures += _step(arrays, 0.0)[1]
         s, v = st[supports.ST_S], st[supports.ST_V]
         energy.append(0.5 * m * v * v + 0.5 * kp * s * s + 0.5 * kb * max(s - gap, 0.0) ** 2)
     energy = np.array(energy)
@@ -160,6 +168,7 @@ def _coach(faults, **kw):
     return Simulator(s, seed=3, **kw)
 
 
+@pytest.mark.kernels  # make test also runs it bounds-checked
 def test_faults_give_one_event_per_wheelset_passage_and_do_not_depend_on_chunking():
     """A coach over three voided sleepers in a row: every wheelset passing every fault is an
     event at the sample nearest to its centre over the support; two chunkings give the same
