@@ -32,6 +32,7 @@ same samples in other chunks gives the same detections (tested).
 
 from __future__ import annotations
 
+import json
 import math
 from dataclasses import asdict, dataclass
 
@@ -41,7 +42,7 @@ import scipy.signal
 
 from . import contact, freqdomain, validate
 
-DETECTION_TYPES = ("wheel_flat", "corrugation")
+DETECTION_TYPES = ("wheel_flat", "corrugation", "voided_sleeper")
 #: A wheel-flat detection matches a flat impact of the ground truth within this time [s]: with
 #: loss of contact the largest force comes 1-2 ms after the event (docs/defects.md §4).
 MATCH_S = 0.005
@@ -49,6 +50,8 @@ MATCH_S = 0.005
 #: velocity, calibrated on the model (stiff-300 track, 600 kg wheel at 65 kN, 40 mm new flat at
 #: 160 km/h: 0.124 MN s/m; docs/defects.md §5.1) [estimate].
 IMPACT_IMPEDANCE_NSPM = 1.24e5
+#: A voided-sleeper detection matches a voided sleeper at most this many supports away.
+VOID_MATCH_SUPPORTS = 1
 
 
 @dataclass(frozen=True)
@@ -61,7 +64,9 @@ class Detection:
     its threshold, relative to the threshold. Type-specific values (NaN where they do not
     apply): ``peak_force_n`` [N], ``dynamic_ratio`` (peak / static load), ``static_load_n`` [N],
     ``flat_length_m`` [m], ``channel`` (the crib), ``frequency_hz`` [Hz], ``wavelength_m`` [m],
-    ``amplitude_m`` [m], ``prominence_db`` [dB]; ``fs_hz``: the input stream's rate [Hz], so that
+    ``amplitude_m`` [m], ``prominence_db`` [dB], ``support`` (the voided sleeper's support
+    index), ``deflection_m`` and ``reference_m`` (its sensor's deflection and the other
+    sensors', voids.py) [m]; ``fs_hz``: the input stream's rate [Hz], so that
     sample_index / fs_hz = stamp_s on every stream (ground truth: the engine's rate)."""
 
     type: str
@@ -79,6 +84,9 @@ class Detection:
     wavelength_m: float = math.nan
     amplitude_m: float = math.nan
     prominence_db: float = math.nan
+    support: int = -1
+    deflection_m: float = math.nan
+    reference_m: float = math.nan
     fs_hz: float = math.nan
 
     def to_dict(self) -> dict:
@@ -407,6 +415,13 @@ def monitored_channels(scenario) -> tuple[tuple[str, ...], tuple[str, ...]]:
     )
 
 
+def displacement_channels(scenario) -> tuple[str, ...]:
+    """The rail displacement channels of the trackside sensors without shear gauges, in track
+    order, when there are at least three of them (a voided-sleeper site, voids.py), else none."""
+    site = sorted((x for x in scenario.sensors if x.shear_gauges_m is None), key=lambda x: x.x_m)
+    return tuple(f"trackside/{x.name}/rail_displacement" for x in site) if len(site) >= 3 else ()
+
+
 def channel_wheelset(scenario, name: str) -> int:
     """The wheelset of an axle-box channel: ``wheelset_<k>/axlebox_acceleration``, or a
     measurement (``measured/<m>``) of one (ValueError for anything else)."""
@@ -439,6 +454,15 @@ def stream_channel(name: str) -> tuple[str, str]:
     return "", name
 
 
+def _support(event: dict) -> int:
+    """The support index of a support fault's event (``parameters``, or the message's
+    ``parameters_json``)."""
+    params = event.get("parameters")
+    if params is None:
+        params = json.loads(event.get("parameters_json") or "{}")
+    return int(params["support"])
+
+
 def time_s(item: dict) -> float:
     """The time after the start [s] of a detection or a ground-truth event as a dict: its
     ``stamp_s``, or ``sample_index / fs_hz`` (the messages' fields: each index counts samples
@@ -454,9 +478,11 @@ def score(detections, events, speed_mps: float, tolerance_s: float = MATCH_S, fr
     ``wheel_flat`` detection is a hit when a
     ``flat_impact`` lies within ``tolerance_s`` of it; a ``corrugation`` detection when its frame
     (``frame_m`` of track at ``speed_mps``, from its stamp) overlaps a corrugated span its
-    wheelset runs over (entry to exit). Returns, per detection type, the detections, hits and
-    false alarms, and the events per type."""
+    wheelset runs over (entry to exit); a ``voided_sleeper`` detection when a voided sleeper of
+    the ground truth is within VOID_MATCH_SUPPORTS supports of it. Returns, per detection type,
+    the detections, hits and false alarms, and the events per type."""
     flats = np.array(sorted(time_s(e) for e in events if e["type"] == "flat_impact"))
+    voids = {_support(e) for e in events if e["type"] == "voided_sleeper"}
     spans, open_ = [], {}
     for e in sorted(events, key=time_s):
         if e["type"] == "corrugation_entry":
@@ -471,6 +497,8 @@ def score(detections, events, speed_mps: float, tolerance_s: float = MATCH_S, fr
         t = time_s(d)
         if d["type"] == "wheel_flat":
             hit = flats.size > 0 and float(np.min(np.abs(flats - t))) <= tolerance_s
+        elif d["type"] == "voided_sleeper":
+            hit = any(abs(int(d["support"]) - v) <= VOID_MATCH_SUPPORTS for v in voids)
         else:
             hit = any(w == d["wheelset"] and t_in - t_frame <= t <= t_out for w, t_in, t_out in spans)
         row = out[d["type"]]
@@ -538,15 +566,19 @@ class Monitor:
     indices, or a new rate, restarts its detector from there (counted in :attr:`gaps`).
     :meth:`set_scenario` changes the scenario from a given time: each axle-box detector is
     rebuilt at its first chunk from then (the line frequencies depend on the speed), the WILD
-    detector only if the wheel changed."""
+    detector only if the wheel changed, the voided-sleeper detector if the speed did.
+    displacements: the rail displacement channels [m, positive down] of consecutive trackside
+    sensors (at least three, track order; default :func:`displacement_channels`), read by a
+    :class:`~rollnoise_core.voids.VoidedSleeperDetector`."""
 
-    def __init__(self, scenario, wild=None, axleboxes=None, start_s: float = 0.0):
+    def __init__(self, scenario, wild=None, axleboxes=None, start_s: float = 0.0, displacements=None):
         default_wild, default_axle = monitored_channels(scenario)
         wild = default_wild if wild is None else tuple(wild)
         axleboxes = default_axle if axleboxes is None else tuple(axleboxes)
-        overlap = set(wild) & set(axleboxes)
-        if overlap or len(set(wild)) < len(wild) or len(set(axleboxes)) < len(axleboxes):
-            raise ValueError(f"monitored channels: each channel may be named once ({sorted(overlap)})")
+        disp = displacement_channels(scenario) if displacements is None else tuple(displacements)
+        names = wild + axleboxes + disp
+        if len(set(names)) < len(names):
+            raise ValueError(f"monitored channels: each channel may be named once ({sorted(names)})")
         self.start_s = validate.nonnegative("start_s", start_s, "s")
         self._scenarios = [(0.0, scenario)]  # (valid from [s], scenario)
         self.wild = wild
@@ -556,6 +588,9 @@ class Monitor:
         self._corr = {}  # name -> (detector, its scenario, fs)
         self._axle_gaps = 0
         self._axle_end = {}
+        self.displacements = disp
+        self._voids = _Site(disp, self._make_voids) if disp else None
+        self._speed = scenario.speed_mps
 
     @classmethod
     def for_simulator(cls, sim) -> Monitor:
@@ -569,7 +604,7 @@ class Monitor:
     @property
     def gaps(self) -> int:
         """Detector restarts after a gap in a channel's sample indices (or a new rate)."""
-        return self._axle_gaps + (self._site.gaps if self._site is not None else 0)
+        return self._axle_gaps + sum(s.gaps for s in (self._site, self._voids) if s is not None)
 
     def set_scenario(self, scenario, valid_from_s: float) -> None:
         """``scenario`` holds for the samples at and after ``valid_from_s`` [s] (in order)."""
@@ -580,6 +615,9 @@ class Monitor:
         if wheel != self._wheel and self._site is not None:
             self._wheel = wheel
             self._site.restart()
+        if scenario.speed_mps != self._speed and self._voids is not None:
+            self._speed = scenario.speed_mps  # the peaks' spacing in samples: a new detector
+            self._voids.restart()
 
     @staticmethod
     def _wheel_of(scenario):
@@ -593,16 +631,27 @@ class Monitor:
         mass, radius = self._wheel
         return WheelFlatDetector(fs, len(self.wild), wheel_mass_kg=mass, wheel_radius_m=radius)
 
+    def _make_voids(self, fs: float):
+        from .voids import VoidedSleeperDetector  # it builds on this module's Detection
+
+        s = self._scenarios[-1][1]
+        at = {f"trackside/{x.name}/rail_displacement": x.x_m for x in s.sensors}
+        at |= {f"measured/{m.name}": at.get(m.channel, math.nan) for m in s.measurements}
+        positions = [at.get(n, math.nan) for n in self.displacements]
+        return VoidedSleeperDetector(fs, positions, s.track.spacing_m, self._speed)
+
     def push_channel(self, name: str, first_sample_index: int, fs_hz: float, data) -> list[Detection]:
         """The next samples ``first_sample_index ...`` of channel ``name`` at ``fs_hz`` [Hz]
         (its own scale), in the core's units and signs; the detections completed."""
         x = np.asarray(data, float).ravel()
         first = int(first_sample_index)
-        if self._site is not None and name in self._site.names:
-            return self._site.push(name, first, float(fs_hz), x)
+        for site in (self._site, self._voids):
+            if site is not None and name in site.names:
+                return site.push(name, first, float(fs_hz), x)
         if name not in self._axle:
             raise ValueError(
-                f"channel {name!r}: not monitored (monitored: {', '.join(self.wild + self.axleboxes)})"
+                f"channel {name!r}: not monitored (monitored: "
+                f"{', '.join(self.wild + self.axleboxes + self.displacements)})"
             )
         skip = max(0, math.ceil(round(self.start_s * fs_hz, 6)) - first)
         if skip >= x.size:
@@ -623,7 +672,7 @@ class Monitor:
         """One simulator step: the engine chunk (``Simulator.step``) and the streams
         (``Span.streams``)."""
         out = []
-        for name in self.axleboxes + self.wild:
+        for name in self.axleboxes + self.wild + self.displacements:
             stream, channel = stream_channel(name)
             src = streams.get(stream) if stream else chunk
             if src is not None:

@@ -267,7 +267,7 @@ def msg_to_arrays(msg) -> ChunkArrays:
 #: Integer fields of a GroundTruthEvent message and of a Detection message (besides
 #: ``type``), named as in defects.GroundTruthEvent and monitoring.Detection.
 EVENT_INTS = ("wheelset", "sample_index", "defect")
-DETECTION_INTS = ("wheelset", "sample_index", "channel")
+DETECTION_INTS = ("wheelset", "sample_index", "channel", "support")
 #: The float fields of a Detection message, named as in monitoring.Detection.
 DETECTION_VALUES = (
     "fs_hz",
@@ -281,6 +281,8 @@ DETECTION_VALUES = (
     "wavelength_m",
     "amplitude_m",
     "prominence_db",
+    "deflection_m",
+    "reference_m",
 )
 
 

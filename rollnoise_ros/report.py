@@ -166,7 +166,7 @@ def format_summary(s: dict, prog: str = "rollnoise up") -> str:
             lines.append(
                 "                  events: " + ", ".join(f"{n} {t}" for t, n in sc["events"].items())
             )
-        for kind in ("wheel_flat", "corrugation"):
+        for kind in ("wheel_flat", "corrugation", "voided_sleeper"):
             row = sc.get(kind)
             if row and row["detections"]:
                 lines.append(

@@ -17,8 +17,9 @@ does not use ROS. Order:
    measurements; the latched scenario, ``/tf``, ``/tf_static`` and the spectra;
    ``--no-record-spectra`` leaves the spectra out; with defects the ``ground_truth``, with the
    detector its ``detections``), the spectra node (``--spectra-channels``, default wheelset
-   0's) and, with ``--detector`` (default: when the scenario has defects), the detector node
-   (the wheel loads of the scenario's WILD site, every wheelset's axle box) start;
+   0's) and, with ``--detector`` (default: when the scenario has defects or support faults),
+   the detector node (the wheel loads of the scenario's WILD site, every wheelset's axle box,
+   the rail displacements of 3 or more other trackside sensors) start;
 2. the simulator starts and waits until all of them subscribed to their chunk topics,
    then streams ``--duration`` simulated seconds (0 = until Ctrl-C);
 3. at the end (or at Ctrl-C: the first one stops the stream, further ones are
@@ -170,7 +171,8 @@ def add_parser(sub) -> None:
         action=argparse.BooleanOptionalAction,
         default=None,
         help="run the detector node (wheel flats at the scenario's WILD site, corrugation from every "
-        "axle box) and record its detections (default: when the scenario has defects)",
+        "axle box, voided sleepers under 3 or more rail displacement sensors) and record its "
+        "detections (default: when the scenario has defects or support faults)",
     )
     sp.add_argument(
         "--microphone",
@@ -225,10 +227,11 @@ def check_args(a) -> None:
     )
     a.spectra_channels = spectra_channels(a.spectra_channels, a.scenario_obj, a.channels)
     if a.detector is None:
-        a.detector = bool(a.scenario_obj.defects)
-    from rollnoise_core.monitoring import monitored_channels  # scipy: only once a run is checked
+        a.detector = bool(a.scenario_obj.defects or a.scenario_obj.support_faults)
+    from rollnoise_core.monitoring import displacement_channels, monitored_channels  # scipy: once checked
 
     a.wild_channels, a.axlebox_channels = monitored_channels(a.scenario_obj)
+    a.displacement_channels = displacement_channels(a.scenario_obj)
 
 
 def run_scenario(a):
@@ -413,7 +416,7 @@ def cmd_up(a) -> int:
     rec_topics += [T.SPECTRA_TOPIC] if a.record_spectra else []
     rec_topics += [T.GROUND_TRUTH_TOPIC] if a.scenario_obj.defects or a.scenario_obj.support_faults else []
     rec_topics += [T.DETECTIONS_TOPIC] if a.detector else []
-    detector_channels = (a.wild_channels + a.axlebox_channels) if a.detector else ()
+    detector_channels = (a.wild_channels + a.axlebox_channels + a.displacement_channels) if a.detector else ()
     consumers = ("spectra", "detector") if a.detector else ("spectra",)
     consumers += ("foxglove",) if a.foxglove is not None else ()
 
@@ -465,14 +468,14 @@ def cmd_up(a) -> int:
             text,
         )
         if a.detector:
+            det = {"summary_json": str(det_json), "wait_for_subscribers": 1}  # 1: the recorder
+            det["axlebox_channels"] = list(a.axlebox_channels)
+            for key in ("wild_channels", "displacement_channels"):  # an empty list has no type
+                if getattr(a, key):
+                    det[key] = list(getattr(a, key))
             children["detector"] = Child(
                 "detector",
-                _node(
-                    "detector",
-                    {"summary_json": str(det_json), "wait_for_subscribers": 1}  # the recorder
-                    | ({"wild_channels": list(a.wild_channels)} if a.wild_channels else {})
-                    | {"axlebox_channels": list(a.axlebox_channels)},
-                ),
+                _node("detector", det),
                 a.verbose,
                 text,
             )

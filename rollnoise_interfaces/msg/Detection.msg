@@ -6,6 +6,7 @@ std_msgs/Header header
 
 string TYPE_WHEEL_FLAT=wheel_flat
 string TYPE_CORRUGATION=corrugation
+string TYPE_VOIDED_SLEEPER=voided_sleeper
 string type
 
 # Sample index on the input stream (the WILD channels' or the axle-box channel's own rate),
@@ -14,11 +15,13 @@ string type
 uint64 sample_index
 float64 fs_hz
 
-# wheel_flat: the axle count at the site (the n-th wheel to pass, from 0);
-# corrugation: the wheelset whose axle box was measured.
+# wheel_flat, voided_sleeper: the axle count at the site (the n-th wheel to pass, from 0; for a
+# voided sleeper the last axle of the window decided); corrugation: the wheelset whose axle box
+# was measured.
 int32 wheelset
 
-# wheel_flat: equivalent flat length [m]; corrugation: amplitude [m].
+# wheel_flat: equivalent flat length [m]; corrugation: amplitude [m]; voided_sleeper: the
+# deflection in excess of the neighbours' [m].
 float64 severity
 
 # In (0, 1]: 1 - exp(-margin), the margin by which the statistic exceeds its threshold
@@ -39,3 +42,10 @@ float64 frequency_hz
 float64 wavelength_m
 float64 amplitude_m
 float64 prominence_db
+
+# voided_sleeper: the support index (support N at N times the sleeper spacing), the median
+# deflection peak of its sensor [m, positive down] and the median of the other sensors' [m]
+# (rollnoise_core/voids.py; channel: the sensor, in track order).
+int32 support
+float64 deflection_m
+float64 reference_m

@@ -10,6 +10,8 @@ string TYPE_FLAT_IMPACT=flat_impact
 string TYPE_JOINT_PASSAGE=joint_passage
 string TYPE_CORRUGATION_ENTRY=corrugation_entry
 string TYPE_CORRUGATION_EXIT=corrugation_exit
+string TYPE_VOIDED_SLEEPER=voided_sleeper
+string TYPE_MISSING_FASTENING=missing_fastening
 string type
 
 # Wheelset that meets the defect (0 = leading).
@@ -24,7 +26,8 @@ float64 fs_hz
 # travel, REP-103).
 float64 x_m
 
-# Index of the defect in the scenario's list, and its parameters as a JSON object in SI
-# units with its "type" (e.g. {"type": "wheel_flat", "wheelset": 0, "length_m": 0.04, ...}).
+# Index of the defect in the scenario's list (a support fault's in support_faults), and its
+# parameters as a JSON object in SI units with its "type" (e.g. {"type": "wheel_flat",
+# "wheelset": 0, "length_m": 0.04, ...}; {"type": "voided_sleeper", "support": 80, ...}).
 int32 defect
 string parameters_json

@@ -65,6 +65,14 @@ class DetectorNode(RollnoiseNode):
             type=list,
         ),
         Param(
+            "displacement_channels",
+            [],
+            "Rail displacement channels of at least three trackside sensors in track order "
+            "(trackside/<sensor>/rail_displacement or measured versions): the voided-sleeper "
+            "detector; empty = none",
+            type=list,
+        ),
+        Param(
             "start_s",
             DEFAULT_RAMP_S,
             "Axle-box samples before this stream time are skipped (the simulator's start-up "
@@ -108,32 +116,36 @@ class DetectorNode(RollnoiseNode):
 
     def setup(self):
         p = self.p
-        self.names = list(p["wild_channels"]) + list(p["axlebox_channels"])
+        self.names = list(p["wild_channels"]) + list(p["axlebox_channels"]) + list(p["displacement_channels"])
         if not self.names:
             raise UsageError(
-                "parameters 'wild_channels' and 'axlebox_channels' are both empty; give at least one "
-                "channel, e.g. axlebox_channels:=\"['wheelset_0/axlebox_acceleration']\""
+                "parameters 'wild_channels', 'axlebox_channels' and 'displacement_channels' are all empty; "
+                "give at least one channel, e.g. axlebox_channels:=\"['wheelset_0/axlebox_acceleration']\""
+            )
+        if 0 < len(p["displacement_channels"]) < 3:
+            raise UsageError(
+                f"parameter 'displacement_channels' = {p['displacement_channels']}: give at least 3 "
+                "channels (a sensor is compared with the others)"
             )
         for param, quantity in (
             ("wild_channels", "wheel_load"),
             ("axlebox_channels", "axlebox_acceleration"),
+            ("displacement_channels", "rail_displacement"),
         ):
             for name in p[param]:
                 spec = T.channel(name)
                 if not (_MEASURED.fullmatch(name) or (spec is not None and spec.quantity.name == quantity)):
                     raise UsageError(
                         f"parameter '{param}': {name!r} is not a channel of {quantity}; expected "
-                        + (
-                            "trackside/<sensor>/wheel_load"
-                            if quantity == "wheel_load"
-                            else "wheelset_<k>/axlebox_acceleration"
-                        )
+                        + {
+                            "wheel_load": "trackside/<sensor>/wheel_load",
+                            "axlebox_acceleration": "wheelset_<k>/axlebox_acceleration",
+                            "rail_displacement": "trackside/<sensor>/rail_displacement",
+                        }[quantity]
                         + " or measured/<name>"
                     )
         if len(set(self.names)) < len(self.names):
-            raise UsageError(
-                f"parameters 'wild_channels' + 'axlebox_channels' = {self.names}: a channel is named twice"
-            )
+            raise UsageError(f"the channel parameters = {self.names}: a channel is named twice")
         self.monitor = None
         self.error = None  # why the scenario cannot be monitored
         self._scenario_key = None  # (valid_from, parameters_json) of the last scenario
@@ -204,7 +216,11 @@ class DetectorNode(RollnoiseNode):
             if restart:  # the first scenario, or a new stream
                 self.restarts += self.monitor is not None
                 self.monitor = Monitor(
-                    s, self.p["wild_channels"], self.p["axlebox_channels"], self.p["start_s"]
+                    s,
+                    self.p["wild_channels"],
+                    self.p["axlebox_channels"],
+                    self.p["start_s"],
+                    self.p["displacement_channels"],
                 )
                 self._signs = self._channel_signs(s)
                 self.error = None
@@ -260,7 +276,8 @@ class DetectorNode(RollnoiseNode):
             self._warn_once(f"push {name}", f"cannot use a chunk of {name}: {exc}")
             return
         for d in found:
-            source = self.p["wild_channels"][d.channel] if d.type == "wheel_flat" else name
+            site = {"wheel_flat": "wild_channels", "voided_sleeper": "displacement_channels"}.get(d.type)
+            source = self.p[site][d.channel] if site else name
             stamp0, first0, fs0, frame = self._ref[source]
             stamp = sample_time_ns(stamp0, d.sample_index - first0, fs0)
             self.pub.publish(detection_to_msg(d, stamp, frame))

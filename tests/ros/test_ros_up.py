@@ -144,3 +144,44 @@ def test_up_with_a_defect_runs_the_detector_and_scores_it(tmp_path, procs):
     assert flat["detections"] == flat["hits"] == mon["detections"] and flat["false_alarms"] == 0
     assert mon["gaps"] == 0 and mon["dropped_before_scenario"] == 0
     assert "wheel_flat: " in up.output() and " 0 false alarm(s)" in up.output()
+
+
+def test_up_over_voided_sleepers_runs_the_void_detector_and_scores_it(tmp_path, procs):
+    """`rollnoise up --scenario examples/voided-sleeper.yaml`: the detector runs by default
+    (the scenario has support faults) on the four rail displacement sensors; the bag holds the
+    12 ground-truth events (4 wheelsets x 3 voided sleepers) and the detections, all of them
+    within a support of a void."""
+    from pathlib import Path
+
+    example = Path(__file__).resolve().parents[2] / "examples" / "voided-sleeper.yaml"
+    out, summary_file = tmp_path / "vs", tmp_path / "summary.json"
+    up = procs.start(
+        rollnoise(
+            "up",
+            "--scenario",
+            example,
+            "--duration",
+            2.6,
+            "--pacing",
+            "max",
+            "--out",
+            out,
+            "--json",
+            summary_file,
+            "--no-record-spectra",
+        ),  # fmt: skip
+        "up",
+    )
+    assert up.wait(300) == 0, up.output()
+    s = json.loads(summary_file.read_text())
+    mon = s["monitoring"]
+    assert s["bag_topics"]["/rollnoise/ground_truth"] == mon["score"]["events"]["voided_sleeper"] == 12
+    void = mon["score"]["voided_sleeper"]
+    assert (
+        s["bag_topics"]["/rollnoise/detections"]
+        == mon["detections"]
+        == void["detections"]
+        == void["hits"]
+        >= 2
+    )
+    assert void["false_alarms"] == 0 and "voided_sleeper: " in up.output()
