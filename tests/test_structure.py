@@ -25,7 +25,7 @@ LAYERS = {
     "engine": "greens railfit faultengine railengines contactinput seenwheels trackside outputstages span "
     "timedomain "
     "warmup",
-    "fed by chunks": "soundpower passby mictable microphone cnossos monitoring",
+    "fed by chunks": "soundpower passby mictable microphone cnossos monitoring voids",
     "runs and tools": "runs paper sweep sweeprun runwriter manifest scenario_track scenario_file plots cli "
     "cli_acoustics",
 }
