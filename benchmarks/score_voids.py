@@ -6,7 +6,7 @@ A coach (``train: coach``) passes four rail displacement sensors over the suppor
 120 and 160 km/h, over:
 
 * ``3 x 1 mm``: voided sleepers at supports 80, 81 and 82, gaps 1 mm (the example);
-* ``1 x 0.5 mm``, ``1 x 0.2 mm``: one voided sleeper at support 81;
+* ``1 x 2 mm`` ... ``1 x 0.2 mm``: one voided sleeper at support 81;
 * ``healthy``: no fault (false alarms per hour of traffic: the runs' simulated time).
 
 Each run is one passage with a new roughness seed, from the default start until the last
@@ -39,6 +39,8 @@ EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "voided-sleeper.yam
 SPEEDS_KMH = (80.0, 120.0, 160.0)
 CASES = {
     "3 x 1 mm": tuple(VoidedSleeper(n, 1e-3) for n in (80, 81, 82)),
+    "1 x 2 mm": (VoidedSleeper(81, 2e-3),),
+    "1 x 1 mm": (VoidedSleeper(81, 1e-3),),
     "1 x 0.5 mm": (VoidedSleeper(81, 0.5e-3),),
     "1 x 0.2 mm": (VoidedSleeper(81, 0.2e-3),),
     "healthy": (),
@@ -73,7 +75,14 @@ def run_case(args: tuple) -> dict:
         "detections": len(dets), "voids": len(voids), "detected": int(sum(detected)),
         "false_alarms": int(false), "position_errors": errors,
         "ratios": [d["deflection_m"] / d["reference_m"] for d in dets],
+        "peak_ratio": mon_ratio(mon),
     }  # fmt: skip
+
+
+def mon_ratio(mon) -> float:
+    """The largest ratio of a sensor's median deflection peak to the other sensors' over the
+    whole passage (what the detector's threshold is compared with), detection or not."""
+    return float(np.nanmax(mon.voided_sleeper_ratios()))
 
 
 def summarize(records: list[dict]) -> list[dict]:
@@ -93,7 +102,7 @@ def summarize(records: list[dict]) -> list[dict]:
                 "fa_per_hour_95": (3.0 if fa == 0 else math.nan) / hours if hours else math.nan,
                 "position_error_max": max(errs) if errs else math.nan,
                 "position_error_median": float(np.median(errs)) if errs else math.nan,
-                "ratio_median": float(np.median([x for r in rs for x in r["ratios"]] or [math.nan])),
+                "ratio_median": float(np.median([r["peak_ratio"] for r in rs])),
             })  # fmt: skip
     return rows
 
@@ -114,7 +123,7 @@ def main() -> None:
     rows = summarize(records)
     print(f"{time.monotonic() - t0:.0f} s, load {os.getloadavg()[0]:.2f}")
     print(f"{'case':12s} {'km/h':>5s} {'runs':>4s} {'detected':>8s} {'FA':>3s} {'FA/h (95%)':>11s} "
-          f"{'pos. err max/med':>16s} {'ratio med':>9s}")  # fmt: skip
+          f"{'pos. err max/med':>16s} {'max ratio, median':>17s}")  # fmt: skip
     for r in rows:
         fa_h = f"{r['false_alarms_per_hour']:.0f}"
         if r["false_alarms"] == 0:
@@ -122,7 +131,7 @@ def main() -> None:
         err = f"{r['position_error_max']:.0f} / {r['position_error_median']:.1f}"
         print(
             f"{r['case']:12s} {r['speed_kmh']:5.0f} {r['runs']:4d} {r['detection_rate']:8.0%} "
-            f"{r['false_alarms']:3d} {fa_h:>11s} {err:>16s} {r['ratio_median']:9.2f}"
+            f"{r['false_alarms']:3d} {fa_h:>11s} {err:>16s} {r['ratio_median']:17.3f}"
         )
     if a.json:
         a.json.write_text(json.dumps({"rows": rows, "records": records}, indent=1))

@@ -631,6 +631,12 @@ class Monitor:
         mass, radius = self._wheel
         return WheelFlatDetector(fs, len(self.wild), wheel_mass_kg=mass, wheel_radius_m=radius)
 
+    def voided_sleeper_ratios(self):
+        """The voided-sleeper detector's deflection ratios so far (voids.VoidedSleeperDetector.
+        ratios; empty without one or before its first samples)."""
+        det = None if self._voids is None else self._voids.det
+        return np.zeros(0) if det is None else det.ratios()
+
     def _make_voids(self, fs: float):
         from .voids import VoidedSleeperDetector  # it builds on this module's Detection
 

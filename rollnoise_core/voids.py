@@ -92,6 +92,13 @@ class VoidedSleeperDetector:
             self._tail = (start, buf)
         return self._evaluate()
 
+    def ratios(self) -> np.ndarray:
+        """Per sensor, the median of all its peaks so far over the median of the other
+        sensors' (what the threshold ``ratio`` is compared with, window by window); NaN for a
+        sensor without peaks."""
+        med = np.array([np.median([v for _, v in p]) if p else np.nan for p in self._peaks])
+        return np.array([med[s] / np.median(np.delete(med, s)) for s in range(med.size)])
+
     def _evaluate(self) -> list[Detection]:
         out = []
         while min(len(p) for p in self._peaks) >= self._decided + self.window:

@@ -13,6 +13,9 @@ messages published so far (:func:`published_status`, every second). A consumer's
   after its last message says that more was published than arrived and that the publisher
   went on since that message (a consumer that joined after the stream ended, or one that got
   everything, is not stalled);
+* a subscription that has not matched its publisher yet (new, or just recreated: under load
+  that can take longer than ``stall_s``) is left alone for ``MATCH_WAIT_S``; a watchdog that
+  recreated it every ``stall_s`` would never let it match;
 * the watchdog then destroys the topic's subscription and creates it anew (the consumer's own
   gap count, from the publisher's sequence numbers or the samples' indices, then counts the
   missing range exactly when data flow again), logs an error and reports ``<node>: feeds``
@@ -47,6 +50,7 @@ CHECK_PERIOD_S = 0.25
 DIAG_SILENT_S = 3.0  # the /diagnostics subscription is recreated after this much silence
 HOLD_S = 5.0  # a stall is reported at ERROR this long
 BLIND_S = 2.5  # no data on any topic and no advert for this long, publishers in the graph: blind
+MATCH_WAIT_S = 5.0  # a subscription not matched to a publisher yet is left alone this long
 
 
 REMAINING_KEY = "remaining_chunks"  # of the advert: chunks still to come per topic ("unbounded")
@@ -69,7 +73,7 @@ class FeedWatchdog:
 
         self.node, self.on_stall, self.stall_s = node, on_stall, stall_s
         self._diag_type = DiagnosticArray
-        self._subs: dict[str, list] = {}  # topic -> [factory, subscription]
+        self._subs: dict[str, list] = {}  # topic -> [factory, subscription, when created]
         self._advert: dict[str, tuple[int, float]] = {}  # topic -> (published, when heard)
         self._arrived: dict[str, int] = {}
         self._last: dict[str, float] = {}  # last arrival (or subscription) per topic
@@ -96,7 +100,7 @@ class FeedWatchdog:
         again on a stall; returns the subscription."""
         name = self._name(topic)
         sub = factory()
-        self._subs[name] = [factory, sub]
+        self._subs[name] = [factory, sub, time.monotonic()]
         self._news(name)
         return sub
 
@@ -148,7 +152,8 @@ class FeedWatchdog:
                 continue
             published, heard = advert
             got, last, base = self._arrived.get(name, 0), self._last[name], self._base.get(name, published)
-            if published > max(got, base) and heard > last and now - last > self.stall_s:
+            matching = entry[1].get_publisher_count() == 0 and now - entry[2] < MATCH_WAIT_S
+            if published > max(got, base) and heard > last and now - last > self.stall_s and not matching:
                 self._repair(name, entry, now - last, published - base, now)
 
     def _blind(self, now: float) -> bool:
@@ -167,7 +172,7 @@ class FeedWatchdog:
         )
         for name, entry in self._subs.items():
             self.node.destroy_subscription(entry[1])
-            entry[1] = entry[0]()
+            entry[1], entry[2] = entry[0](), now
             self._news(name)
         self._subscribe_diagnostics()
         self._diag_heard = self._advert_heard = now
@@ -182,9 +187,9 @@ class FeedWatchdog:
             self.on_stall()
 
     def _repair(self, name: str, entry: list, silent_s: float, missing: int, now: float) -> None:
-        factory, sub = entry
+        factory, sub, _ = entry
         self.node.destroy_subscription(sub)
-        entry[1] = factory()
+        entry[1], entry[2] = factory(), now
         self._news(name)
         self.resubscriptions += 1
         text = (

@@ -33,6 +33,7 @@ def test_a_sensor_deflecting_twice_its_neighbours_is_a_voided_sleeper_at_its_sup
         0.5e-3, rel=1e-3
     )
     assert d.severity == pytest.approx(0.6e-3, rel=5e-3) and 0 < d.confidence < 1
+    assert det.ratios()[1] == pytest.approx(1.1 / 0.5, rel=1e-3)
     healthy = VoidedSleeperDetector(FS, x, D, 30.0).push(0, _passages([0.5e-3, 0.6e-3, 0.52e-3, 0.48e-3])[0])
     assert healthy == []  # 1.2 times the neighbours: below the factor 1.5
 

@@ -7,10 +7,22 @@ import pytest
 from rollnoise_ros import watchdog as W
 
 
+class FakeSub:
+    def __init__(self, node, n):
+        self.node, self.n = node, n
+
+    def get_publisher_count(self):
+        return self.node.matched
+
+    def __eq__(self, other):
+        return other == self.n
+
+
 class FakeNode:
     def __init__(self):
         self.subs, self.destroyed, self.errors = [], [], []
         self.publishers = 1  # what the graph lists per topic
+        self.matched = 1  # publishers each subscription has matched
 
     def count_publishers(self, topic):
         return self.publishers
@@ -20,7 +32,7 @@ class FakeNode:
 
     def create_subscription(self, *args, **kw):
         self.subs.append(args[1] if len(args) > 1 else kw)
-        return len(self.subs)
+        return FakeSub(self, len(self.subs))
 
     def destroy_subscription(self, sub):
         self.destroyed.append(sub)
@@ -82,6 +94,28 @@ def test_a_stalled_feed_is_resubscribed_and_reported(clock):
     clock[0] += W.HOLD_S + 0.1
     w.arrived("wheelset_0/contact_force")
     assert w.status().level == "ok" and w.status().values["resubscriptions"] == 1
+
+
+def test_a_subscription_still_matching_is_left_alone(clock):
+    """After a repair the new subscription has matched no publisher yet (discovery under load
+    can take longer than STALL_S): no second repair for MATCH_WAIT_S, then one if it still has
+    not matched."""
+    node = FakeNode()
+    w = W.FeedWatchdog(node)
+    w.subscribe("a", lambda: node.create_subscription(None, "a"))
+    w.arrived("a")
+    node.matched = 0
+    t0 = clock[0]
+    while clock[0] - t0 < W.MATCH_WAIT_S - 0.5:
+        clock[0] += W.CHECK_PERIOD_S
+        w._on_diagnostics(advert({"/rollnoise/a": int(40 * (clock[0] - t0)) + 1}))
+        w.check()
+    assert w.resubscriptions == 0
+    for _ in range(4):
+        clock[0] += W.CHECK_PERIOD_S
+        w._on_diagnostics(advert({"/rollnoise/a": int(40 * (clock[0] - t0)) + 1}))
+        w.check()
+    assert w.resubscriptions == 1
 
 
 def test_no_stall_after_the_end_or_for_a_late_joiner(clock):
