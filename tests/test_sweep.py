@@ -353,6 +353,17 @@ def test_example_sweep_parses():
     assert spectra.third_octave_centres(*s.options.bands_hz).size == 21
 
 
+def test_the_voided_sleeper_dataset_draws_each_gap_and_checks_every_run():
+    """examples/sweep-voided-sleepers.yaml: 200 Latin-hypercube points, every one a valid
+    scenario, each of the three voids with its own gap spread over 0-2 mm."""
+    s = sweep_mod.load(EXAMPLES / "sweep-voided-sleepers.yaml")
+    assert len(s.runs) == 200 and all(r.error is None for r in s.runs)
+    gaps = np.array([[f.gap_m for f in r.scenario.support_faults] for r in s.runs])
+    assert gaps.shape == (200, 3) and gaps.min() >= 0.0 and gaps.max() <= 2e-3
+    assert all(np.histogram(g, bins=10, range=(0, 2e-3))[0].tolist() == [20] * 10 for g in gaps.T)
+    assert len({tuple(g) for g in gaps}) == 200
+
+
 def test_progress_line_without_a_terminal():
     from rollnoise_core.sweeprun import Progress
 
