@@ -23,6 +23,16 @@ from .defects import GroundTruthEvent
 from .supportfaults import FAULT_REACH_M, VoidedSleeper, positions
 
 REST_S = 0.25  # the faults rest once no wheel has been within their reach for this long [s]
+TAPER_M = 2.0  # the last metres of the reach over which the transfers taper to zero [m]
+
+
+def reach_taper(rel_m: np.ndarray) -> np.ndarray:
+    """1 within FAULT_REACH_M - TAPER_M of the fault, falling as cos^2 to 0 at FAULT_REACH_M
+    (and beyond): a wheel comes into a fault's reach and leaves it without a step in what it
+    feeds and feels (the rows at the reach hold up to 0.1 of the peak, the far waves)."""
+    r = np.abs(np.asarray(rel_m, float))
+    edge = np.clip((r - (FAULT_REACH_M - TAPER_M)) / TAPER_M, 0.0, 1.0)
+    return np.cos(0.5 * np.pi * edge) ** 2
 
 
 def support_law(tr, dt: float, kind: int = sp.NORMAL, gap_m: float = 0.0):
@@ -110,7 +120,8 @@ class FaultSet:
         spec = trackside.SensorTableSpec(0.0, fs_hz, n_lags, FAULT_REACH_M)
         table, self.cache_info = trackside.sensor_table(tr, spec, use_cache=use_cache)
         rows, rel = table["rows"], table["rel"]
-        self.truncation = trackside.truncation(rows)
+        self.truncation = trackside.truncation(rows)  # before the taper: what the reach leaves out
+        rows = rows * reach_taper(rel)[:, None]
         step = d / spec.phases
         speed = s.speed_mps if s.kinematics == "moving" else 0.0
         n_f = len(self.faults)
@@ -153,7 +164,8 @@ class FaultSet:
         )
         off = [abs(ff[a, g, 0]) / abs(ff[a, a, 0]) for a in range(n_f) for g in range(n_f) if g != a]
         self.cross_lag0 = max(off, default=0.0)  # left out of the same-sample solve (faultkernels)
-        # of the last call [N]: the correction forces Phi on the rail, the faulted supports' R_f
+        # of the last piece the engine ran [N]: the correction forces Phi on the rail, the faulted
+        # supports' forces R_f
         self.forces = np.zeros((2, n_f, 0))
 
     def __len__(self) -> int:

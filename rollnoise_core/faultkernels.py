@@ -19,9 +19,10 @@ the support's affine law R = rho0 + rho1 u on its current branch gives the part 
 that the wheel's own same-sample force makes (``w2f`` at lag 0), so the wheel's contact
 solve sees the fault's same-sample compliance; after all wheels the fault solves
 ``u_f = U_f + ff[f, f, 0] Phi_f`` with its law (switching the voided sleeper's branch where
-the first one is inconsistent) and scatters Phi_f into the wheels' rings and the faults' from
-lag 1 on. Same-sample terms between two different faults are left out (``ff[f, g, 0]``,
-measured below 1e-3 of ``ff[f, f, 0]`` at 0.6 m spacing, faults.py checks it).
+the first one is inconsistent) and puts Phi_f into the wheels' rings and the faults' from
+lag 1 on: the lags inside the group of GROUP samples at once, the rest after the group in one
+pass (:func:`group_pass`, as the heads of kernels.py). Same-sample terms between two different
+faults are left out (``ff[f, g, 0]``: zero at 0.545 m, ``faultengine.FaultSet.cross_lag0``).
 """
 
 from __future__ import annotations
@@ -32,7 +33,7 @@ from numba import njit, uint64
 
 from . import supports as sp
 
-GROUP = 4  # kernels.GROUP: the samples whose later lags go into the rings in one pass
+GROUP = 4  # the samples whose later lags go into the rings in one pass (kernels.GROUP is this)
 
 # x: (n_w, n) wheel positions [m] of the call; out: (2, n_f, n) the correction forces Phi and
 # the faulted supports' forces R_f [N]

@@ -273,7 +273,7 @@ class HarmonicRail:
             sim = self.sim
             ring_len = self.ring.shape[1] if hasattr(self, "ring") else RING_BLOCK + self._keep()
             self.faults = faultengine.FaultSet(s, sim.fs, sim.n_lags, ring_len, sim.use_cache)
-            if old is not None:
+            if old is not None:  # support_faults cannot change at run time (timedomain.check_change)
                 self.faults.carry_from(old)
         self.fault_events = []
 
@@ -393,7 +393,7 @@ class HarmonicRail:
         theta = 2.0 * np.pi * phase_rows[0]  # phase of the leading wheelset: the reference
         n = blend.shape[1]
         i0 = sim._eng_index
-        lost, done = 0, 0
+        lost, done, fault_forces = 0, 0, []
         while done < n:  # split at the index where decaying groups are dropped
             stop = n
             if self.old is not None and i0 + done <= self.old[2] < i0 + n:
@@ -428,9 +428,13 @@ class HarmonicRail:
                 rows = slice(None) if active.all() else active != 0
                 for o, r in zip(out, res, strict=True):
                     o[rows, sl] = r[rows]
+                if self.faults is not None:
+                    fault_forces.append(self.faults.forces)
             done = stop
             if self.old is not None and i0 + done >= self.old[2]:
                 self._drop_old()
+        if len(fault_forces) > 1:  # the piece's forces, for the sensors (sources)
+            self.faults.forces = np.concatenate(fault_forces, axis=2)
         return lost
 
     def describe(self) -> dict:

@@ -163,6 +163,21 @@ def test_slow_wheel_over_faulted_supports_follows_the_fe_rail():
     assert np.abs(tight - fe).max() < 0.03 * fe.max()
 
 
+@pytest.mark.slow
+def test_a_missing_fastening_on_a_slab_follows_the_fe_rail():
+    """Slab track (the pad on rigid ground: the support element without a sleeper), a missing
+    fastening at support 20: the 5 m/s line within 2 % of the FE rail without that seat."""
+    s = rc.case("stiff-300").replace(speed_mps=5.0)
+    s = s.replace(track=s.track.replace(form="slab"))
+    d = s.track.spacing_m
+    x_s = 20 * d + 6 / 16 * d
+    line, grid = _line(s.replace(support_faults=(MissingFastening(20),)), x_s)
+    fe = _fe_line(s.track, x_s, grid, [20 * d])
+    assert np.abs(line - fe).max() < 0.02 * np.abs(fe).max()
+    healthy = _fe_line(s.track, x_s, grid)
+    assert np.abs(fe).max() > 1.2 * np.abs(healthy).max()  # the fault matters here
+
+
 def _coach(faults, **kw):
     s = rc.case("stiff-200").replace(train=rc.train.preset("coach"), support_faults=faults)
     return Simulator(s, seed=3, **kw)
@@ -195,6 +210,30 @@ def test_faults_give_one_event_per_wheelset_passage_and_do_not_depend_on_chunkin
         assert e.type == "voided_sleeper" and abs(e.x_m - x_f) <= 0.5 * a.scenario.speed_mps / a.fs
         assert cb[f"wheelset_{e.wheelset}/contact_position"][e.sample_index] == pytest.approx(e.x_m)
     assert sorted((e.defect, e.wheelset) for e in events) == [(k, w) for k in range(3) for w in range(4)]
+
+
+def test_a_speed_change_keeps_the_faults_running():
+    """A wheelset over three voided sleepers slows from 200 to 120 km/h on the way: the faults'
+    states carry over (the tables are rebuilt for the new speed), every passage still gives its
+    event, the outputs stay finite, and the support faults cannot change at run time."""
+    faults = tuple(VoidedSleeper(n, 1e-3) for n in (30, 31, 32))
+    s = rc.case("stiff-200").replace(support_faults=faults)
+    sim = Simulator(s, seed=3)
+    d = s.track.spacing_m
+    n_before = int((30 * d - 1.0 - sim.x_start) / s.speed_mps * sim.fs)
+    chunks, events = [sim.advance(n_before).chunk], []
+    sim.set_scenario(s.replace(speed_mps=120 / 3.6))
+    for _ in range(4):
+        sp = sim.advance(8192)
+        chunks.append(sp.chunk)
+        events += sp.events
+    c = Chunk.concatenate(chunks)
+    assert np.isfinite(c.data).all()
+    assert [e.defect for e in events] == [0, 1, 2]
+    x = c["wheelset_0/contact_position"]
+    assert all(x[e.sample_index] == pytest.approx(faults[e.defect].support * d, abs=0.01) for e in events)
+    with pytest.raises(ValueError, match=r"^scenario support_faults: cannot change at run time"):
+        sim.set_scenario(s.replace(speed_mps=120 / 3.6, support_faults=()))
 
 
 def test_bad_support_faults_get_one_line_errors():
