@@ -49,6 +49,7 @@ from rollnoise_ros.nodes.base import RollnoiseNode, Status, import_message_class
 from rollnoise_ros.params import Param  # noqa: E402
 from rollnoise_ros.stats import Intake  # noqa: E402
 from rollnoise_ros.topics import BEHIND_S, CONSUMER_DEPTH  # noqa: E402
+from rollnoise_ros.watchdog import FeedWatchdog  # noqa: E402
 
 
 def default_output() -> str:
@@ -147,6 +148,7 @@ class Recorder(RollnoiseNode):
     def setup(self):
         out = self.p["output"] or default_output()
         self.check_output("output", out, directory=True)
+        self.watchdog = FeedWatchdog(self, self.publish_diagnostics)
         self.writer = BagWriter(
             out,
             chunk_size=self.p["chunk_size"],
@@ -232,7 +234,12 @@ class Recorder(RollnoiseNode):
             self.writer.add_topic(name, msg_type, qos_list, type_hash, message_definition(msg_type))
             self.intake.publishers(name, len(pubs))
             qos = T.subscription_qos(pubs, self.p["queue_depth"], self.p["history"] == "keep_all")
-            self._subs[name] = self.create_subscription(cls, name, self._callback_for(name), qos, raw=True)
+            self._subs[name] = self.watchdog.subscribe(
+                name,
+                lambda c=cls, n=name, q=qos: self.create_subscription(
+                    c, n, self._callback_for(n), q, raw=True
+                ),
+            )
             self.get_logger().info(f"recording {name} [{msg_type}] from {len(pubs)} publisher(s)")
 
     def _skip_once(self, name, why):
@@ -257,6 +264,7 @@ class Recorder(RollnoiseNode):
                     return
                 seq = info.get("publication_sequence_number") or 0
                 writer.write(topic, raw, recv, info.get("source_timestamp") or recv, seq)
+                self.watchdog.arrived(topic)
                 lost = intake.add(topic, seq, recv, now)
                 if lost:
                     self.get_logger().warning(
@@ -310,7 +318,7 @@ class Recorder(RollnoiseNode):
         }
         for name, t in self.intake.topics.items():
             values[f"{name}.lost"] = t.lost if t.single_publisher else "not counted (several publishers)"
-        return [Status("bag", level, message, values)]
+        return [Status("bag", level, message, values), self.watchdog.status()]
 
     def _check_duration(self):
         if time.monotonic() - self._t0 >= self.p["duration"]:
@@ -335,7 +343,7 @@ class Recorder(RollnoiseNode):
             + (f"; {lost} message(s) lost (publisher sequence gaps)" if lost else "")
             + f"; max lag {self.intake.lag_max_s:.3f} s"
         )
-        resub = {"files": len(self.writer.files)}
+        resub = {"resubscriptions": self.watchdog.resubscriptions, "files": len(self.writer.files)}
         self.write_summary(
             {"bag": self.output, "messages": info["message_count"], **self.intake.summary(), **resub}
         )

@@ -84,7 +84,8 @@ def test_stopped_consumers_report_what_they_lost(tmp_path, procs):
     else:  # the spectra node counted exactly what it did not receive, from first_sample_index
         assert s["spectra_lost_chunks"] == len(in_bag) * published - s["spectra_chunks"] > 3 * 20
     assert 2 - cut_off <= s["consumers_behind"] <= 2  # a cut-off consumer may still show its lag
-    for name in ("spectra",):  # a feed watchdog's resubscription was reported at ERROR
+    print(f"backlog: {cut_off} consumer(s) cut off")  # counted over repeated runs (docs/ROS.md)
+    for name in ("record", "spectra"):  # a feed watchdog's resubscription was reported at ERROR
         if s[f"{name}_resubscriptions"]:
             said = ("subscription recreated", "receiving nothing")
             assert f"{name}: feeds" in errors or any(w in text for w in said), (errors, text[-2000:])
