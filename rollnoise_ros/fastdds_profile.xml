@@ -18,7 +18,7 @@
      rates; the sender then checks the port's health, finds no listener within its 1 s
      timeout and never delivers to it again: the consumer is cut off for good and sees no
      gap. With the larger port and segment the backlog waits instead, for stops of some
-     10 s of a wheelset's stream (docs/ROS.md, "Queues and memory limits": 12 of 12 backlog
+     10 s of a wheelset's stream (docs/ROS.md, "Queues and memory limits": 23 of 24 backlog
      runs resumed, against 9 of 12 with the defaults). The segment is shared memory that is
      touched only as it fills. The
      UDPv4 transport is the builtin one, unchanged (every interface, as Fast DDS's
