@@ -15,8 +15,7 @@ its top). It
 * optionally makes the ament index of this interpreter's prefix visible
   (``AMENT_PREFIX_PATH``), which the PyPI wheels do not set but which
   ``ament_index_python`` (message definition look-up, ``ros2 run``) needs;
-* points Fast DDS at ``fastdds_profile.xml`` (a larger shared-memory port, so that a
-  stopped consumer is rarely cut off; 1 ms writer heartbeat, so
+* points Fast DDS at ``fastdds_profile.xml`` (1 ms writer heartbeat, so
   acknowledgements arrive within milliseconds; see that file) unless
   ``FASTRTPS_DEFAULT_PROFILES_FILE`` / ``FASTDDS_DEFAULT_PROFILES_FILE`` is set
   or a ``DEFAULT_FASTRTPS_PROFILES.xml`` in the working directory would be used.

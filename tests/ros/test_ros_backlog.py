@@ -71,8 +71,8 @@ def test_stopped_consumers_report_what_they_lost(tmp_path, procs):
     # port health check (docs/ROS.md, "Queues and memory limits"): that consumer then gets nothing
     # more and sees no gap, and only `up`'s published - recorded count shows the loss
     text = up.output()
-    # with rollnoise's Fast DDS profile (a 16384-message shared-memory port) the backlog of a
-    # 3.5 s stop may also wait in the port and arrive whole: nothing lost, nothing to count
+    # the backlog of a 3.5 s stop may also wait in the shared-memory port and arrive whole
+    # (seen with a larger port than Fast DDS's default): nothing lost, nothing to count
     cut_off = 0
     if missing == 0:
         assert s["record_lost_messages"] == 0 and "record: bag" not in warns, warns
