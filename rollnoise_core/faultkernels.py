@@ -148,7 +148,7 @@ def wheel_terms(w2f, x0, step, coef, ring, acc, hk, x):
     at this sample from what is known, and their same-sample compliance [m/N]."""
     dy, dc = 0.0, 0.0
     for f in range(coef.shape[0]):
-        b, w = _row(x0, step, w2f.shape[1], f, x)
+        b, w = _row(x0, step, w2f.shape[1] - 2, f, x)
         if b < 0:
             continue
         w0 = (1.0 - w) * w2f[f, b, 0] + w * w2f[f, b + 1, 0]

@@ -63,10 +63,13 @@ def test_rail_sections_have_the_standard_masses():
         track.rail_section("52E1")
 
 
-def _fe_line(tr: track.Track, x_s: float, grid: np.ndarray, kp_static: float | None = None) -> np.ndarray:
+def _fe_line(
+    tr: track.Track, x_s: float, grid: np.ndarray, kp_static: float | None = None, removed=()
+) -> np.ndarray:
     """The static line of the finite-element rail (decay.fe_transfer_receptances at 0.02 Hz,
     by reciprocity one solve) with real, static properties: nominal steel, the pad at
-    ``kp_static`` (default: the track pad's value at DC), the ballast's value at DC, no loss."""
+    ``kp_static`` (default: the track pad's value at DC), the ballast's value at DC, no loss;
+    the seats at ``removed`` [m] left out."""
     kp = float(tr.pad.stiffness([0.0], tr.damping)[0].real) if kp_static is None else kp_static
     kb = float(tr.ballast.stiffness([0.0], tr.damping)[0].real)
     static = tr.replace(
@@ -75,7 +78,9 @@ def _fe_line(tr: track.Track, x_s: float, grid: np.ndarray, kp_static: float | N
         ballast=track.Ballast(kb, 0.0),
         damping=Damping("viscous"),
     )
-    fe = decay.fe_transfer_receptances(static, [0.02], x_s, grid, elements_per_bay=16, bays_each_side=60)
+    fe = decay.fe_transfer_receptances(
+        static, [0.02], x_s, grid, elements_per_bay=16, bays_each_side=60, removed_m=removed
+    )
     return P0 * fe[:, 0].real
 
 

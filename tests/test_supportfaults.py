@@ -2,20 +2,16 @@
 support stiffness, the voided sleeper's one-sided contact, and slow wheels over faulted
 supports against an independent finite-element rail with the seat removed."""
 
-import dataclasses
 import itertools
 
 import numpy as np
 import pytest
-from td_helpers import SMOOTH
-from test_statics import P0
+from test_statics import _fe_line, _line
 
 import rollnoise_core as rc
-from rollnoise_core import decay, supports, track
+from rollnoise_core import supports, track
 from rollnoise_core.chunk import Chunk
-from rollnoise_core.damping import Damping
 from rollnoise_core.faultengine import support_law
-from rollnoise_core.sensors import TracksideSensor
 from rollnoise_core.supportfaults import MissingFastening, VoidedSleeper
 from rollnoise_core.timedomain import Simulator
 
@@ -108,36 +104,6 @@ def test_a_lossless_voided_sleeper_bouncing_on_its_ballast_keeps_its_energy():
     assert np.abs(energy / energy[0] - 1).max() < 5e-3
 
 
-def _line(s, x_s: float) -> tuple[np.ndarray, np.ndarray]:
-    """The rail displacement at x_s (a trackside sensor) while one wheel passes, on a +-10 m
-    grid of wheel positions (16 per bay)."""
-    s = s.replace(sensors=(TracksideSensor("crib", x_s),), rail_roughness=SMOOTH)
-    sim = Simulator(s, seed=1)
-    n = int(np.ceil((x_s + 11.0 - sim.x_start) / s.speed_mps * sim.fs / 16384))
-    c = Chunk.concatenate([sim.advance(16384).streams["trackside/crib"] for _ in range(n)])
-    x = sim.x_start + s.speed_mps * (c.first_sample_index + np.arange(c.n_samples)) / c.fs_hz
-    h = s.track.spacing_m / 16
-    grid = x_s + np.arange(-int(10.0 / h), int(10.0 / h) + 1) * h
-    return np.interp(grid, x, c["rail_displacement"]), grid
-
-
-def _fe_line(tr, x_s, grid, removed=()):
-    """The static line at x_s of the FE rail (decay.fe_transfer_receptances) with real static
-    properties, the seats at ``removed`` [m] left out."""
-    kp = float(tr.pad.stiffness([0.0], tr.damping)[0].real)
-    kb = float(tr.ballast.stiffness([0.0], tr.damping)[0].real)
-    static = tr.replace(
-        rail=dataclasses.replace(tr.rail, loss_factor=0.0),
-        pad=track.Pad(kp, 0.0),
-        ballast=track.Ballast(kb, 0.0),
-        damping=Damping("viscous"),
-    )
-    fe = decay.fe_transfer_receptances(
-        static, [0.02], x_s, grid, elements_per_bay=16, bays_each_side=60, removed_m=removed
-    )
-    return P0 * fe[:, 0].real
-
-
 @pytest.mark.slow
 def test_slow_wheel_over_faulted_supports_follows_the_fe_rail():
     """5 m/s over the soft-pad track, sensor 6/16 of a bay after support 20:
@@ -151,7 +117,7 @@ def test_slow_wheel_over_faulted_supports_follows_the_fe_rail():
     d = s.track.spacing_m
     x_s = 20 * d + 6 / 16 * d
     missing, grid = _line(s.replace(support_faults=(MissingFastening(20),)), x_s)
-    fe_missing = _fe_line(s.track, x_s, grid, [20 * d])
+    fe_missing = _fe_line(s.track, x_s, grid, removed=[20 * d])
     peak = np.abs(fe_missing).max()
     assert np.abs(missing - fe_missing).max() < 0.02 * peak
     wide, _ = _line(s.replace(support_faults=(VoidedSleeper(20, 0.01),)), x_s)
@@ -172,7 +138,7 @@ def test_a_missing_fastening_on_a_slab_follows_the_fe_rail():
     d = s.track.spacing_m
     x_s = 20 * d + 6 / 16 * d
     line, grid = _line(s.replace(support_faults=(MissingFastening(20),)), x_s)
-    fe = _fe_line(s.track, x_s, grid, [20 * d])
+    fe = _fe_line(s.track, x_s, grid, removed=[20 * d])
     assert np.abs(line - fe).max() < 0.02 * np.abs(fe).max()
     healthy = _fe_line(s.track, x_s, grid)
     assert np.abs(fe).max() > 1.2 * np.abs(healthy).max()  # the fault matters here
