@@ -25,7 +25,8 @@ messages published so far (:func:`published_status`, every second). A consumer's
 * **blind**: a consumer can be cut off from everything at once (measured after a SIGSTOP:
   its data and the simulator's adverts both stopped while its own timers ran on, and the
   others no longer heard its diagnostics either). When no watched topic and no advert arrived
-  for ``BLIND_S`` although the last advert said more chunks were to come, it reports that at
+  for ``BLIND_S`` although the last advert said more chunks were to come and a publisher of a
+  watched topic is still matched (a publisher that exited is not a blind consumer), it reports that at
   ERROR in its log (and on /diagnostics, which may not get out) and recreates every
   subscription; measured, that did not bring the data back: the report is what it
   guarantees;
@@ -162,6 +163,8 @@ class FeedWatchdog:
             return False
         if self._advert_heard is None or not self._more_to_come:
             return False
+        if all(entry[1].get_publisher_count() == 0 for entry in self._subs.values()):
+            return False  # the publishers have gone: the stream ended without a last advert
         quiet = min(now - self._last[n] for n in self._subs)
         if min(quiet, now - self._advert_heard) <= BLIND_S:
             return False

@@ -286,6 +286,7 @@ class SimulatorNode(RollnoiseNode):
                      flow_control=self._flow_control, ack_every=self.p["ack_every"],
                      n_chunks=r.n_chunks_total).run(self._stop)  # fmt: skip
             r.stats.t_end = time.monotonic()
+            self.publish_diagnostics()  # the last advert: what was sent, nothing more to come
             # let reliable subscribers receive everything before the node goes away (briefly
             # when stopped by a signal: a dead subscriber never acknowledges)
             budget = STOPPED_ACK_TIMEOUT_S if self._stop.is_set() else FINAL_ACK_TIMEOUT_S

@@ -87,7 +87,7 @@ def test_a_foxglove_client_gets_every_channel_bit_for_bit_as_recorded(tmp_path, 
         recorded[m.topic].add(m.data)
     for t in [*chunk_topics, T.TF_TOPIC]:
         got = [base64.b64decode(x) for x in doc["messages"][t]]
-        assert len(got) == N_PER_TOPIC, (t, doc["counts"], fox.output()[-3000:])
+        assert len(got) == N_PER_TOPIC, (t, doc["counts"], doc["retried"], fox.output()[-3000:])
         assert all(g in recorded[t] for g in got), t  # the same bytes the recorder wrote
     summary = fox.output()
     assert "foxglove: served" in summary

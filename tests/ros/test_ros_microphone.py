@@ -22,7 +22,7 @@ def test_microphone_stream_equals_the_core(tmp_path, procs):
     from rollnoise_ros.convert import msg_to_arrays
 
     expected, first, x0 = H.direct_microphone("stiff-300", N_CHUNKS, X_MIC, WINDOW, seed=5, fs=FS)
-    topics = [T.absolute(c.topic) for c in T.MICROPHONE_CHANNELS] + ["/tf_static"]
+    topics = [T.absolute(c.topic) for c in T.MICROPHONE_CHANNELS] + ["/tf", "/tf_static"]
     bag = tmp_path / "mic"
     rec = procs.start(H.node_cmd("record", output=str(bag), topics=topics, discover_period=0.2), "record")
     rec.wait_for("recording to", 30)
@@ -38,6 +38,7 @@ def test_microphone_stream_equals_the_core(tmp_path, procs):
             microphone_x_m=X_MIC,
             microphone_window_m=WINDOW,
             wait_for_subscriptions=len(T.MICROPHONE_CHANNELS),  # the recorder's (not the wheelset topics)
+            wait_for_tf_subscribers=1,  # and its /tf and /tf_static, discovered after (none came: flaky)
         ),
         "simulator",
     )

@@ -165,6 +165,21 @@ def test_a_blind_consumer_is_reported_when_more_was_announced(clock):
             assert "receiving nothing" in w.status().message and "receiving nothing" in node.errors[0]
 
 
+def test_silence_after_the_publisher_left_is_not_blindness(clock):
+    """The publisher exited before an advert of the stream's end could arrive: its last advert
+    announced more, but no subscription has a publisher any longer, so silence is no error."""
+    node = FakeNode()
+    w = W.FeedWatchdog(node)
+    w.subscribe("a", lambda: node.create_subscription(None, "a"))
+    w.arrived("a")
+    w._on_diagnostics(advert({"/rollnoise/a": 1}, 100))
+    node.matched = 0
+    for _ in range(3 * int(W.BLIND_S / W.CHECK_PERIOD_S)):
+        clock[0] += W.CHECK_PERIOD_S
+        w.check()
+    assert w.resubscriptions == 0 and node.errors == [] and w.status().level == "ok"
+
+
 def test_a_silent_diagnostics_subscription_is_recreated(clock):
     node = FakeNode()
     W.FeedWatchdog(node).check()
