@@ -35,6 +35,8 @@ model: the physics of the components, and the frequency-domain model
   train        Train: the wheelsets on the rail (offsets, wheels, loads) and its presets
   roughness    1/3-octave roughness spectra, ISO 3095 limit, PSD conversions, streaming synthesis
   defects      wheel flats, rail joints, corrugation, out-of-round wheels: trajectories, ground truth
+  supportfaults voided sleepers, missing fastenings, stiffness steps (definitions and checks)
+  variability  support variability: a stretch of supports with drawn pad, ballast and mass factors
   sensors      trackside sensors and measurement chains (definitions; the chains' streaming block)
   scenario     Scenario (one case: track, wheel, speed, load, roughness, train) and the presets
   freqdomain   frequency-domain (TWINS-like) model: the paper's eqs. 3-5 and the extended model

@@ -161,6 +161,7 @@ def fe_transfer_receptances(
     elements_per_bay: int = 64,
     bays_each_side: int = 200,
     removed_m=(),
+    seat_tracks=(),
 ) -> np.ndarray:
     """Reference receptances [m/N] from a finite-element Timoshenko rail on discrete supports.
 
@@ -169,10 +170,12 @@ def fe_transfer_receptances(
     shear strain integrated at the element centre, consistent mass and rotary inertia), point
     supports of stiffness :func:`~rollnoise_core.track.support_stiffness` at every bay end. The
     banded system is solved once per frequency. The supports at the positions ``removed_m``
-    [m] are left out (missing fastenings). The elements converge as ``h^2``: with the
-    default 64 elements per bay (8.5 mm at d = 0.545 m) the EN 15461 decay rates of the paper
-    tracks, 100 Hz - 5 kHz, are within 0.005 dB/m (soft pads) and 0.026 dB/m (stiff pads) of
-    the closed form; halving the elements changes them by less than 0.01 dB/m.
+    [m] are left out (missing fastenings); ``seat_tracks``, pairs ``(x_m, track)``, give the
+    seat at x_m the support stiffness of its own track (varied supports). The elements
+    converge as ``h^2``: with the default 64 elements per bay (8.5 mm at d = 0.545 m) the
+    EN 15461 decay rates of the paper tracks, 100 Hz - 5 kHz, are within 0.005 dB/m (soft
+    pads) and 0.026 dB/m (stiff pads) of the closed form; halving the elements changes them
+    by less than 0.01 dB/m.
 
     Force and response positions must lie on nodes (multiples of
     ``spacing_m / elements_per_bay``) within ``bays_each_side`` bays of the force bay.
@@ -180,10 +183,10 @@ def fe_transfer_receptances(
     f = validate.frequencies("freqs_hz", freqs_hz)
     ne = validate.integer("elements_per_bay", elements_per_bay, 2, 1024)
     nb = validate.integer("bays_each_side", bays_each_side, 5, 5000)
-    return _fe_solve(track_, f, x_force_m, x_response_m, ne, nb, removed_m)
+    return _fe_solve(track_, f, x_force_m, x_response_m, ne, nb, removed_m, seat_tracks)
 
 
-def _fe_solve(track_, f, x_force_m, x_response_m, ne, nb, removed_m=()) -> np.ndarray:
+def _fe_solve(track_, f, x_force_m, x_response_m, ne, nb, removed_m=(), seat_tracks=()) -> np.ndarray:
     from scipy.linalg import solve_banded
 
     d = track_.spacing_m
@@ -232,12 +235,16 @@ def _fe_solve(track_, f, x_force_m, x_response_m, ne, nb, removed_m=()) -> np.nd
     seats = np.arange(0, n_nodes, ne)
     removed = node(np.asarray(removed_m, float), "removed_m") if len(removed_m) else np.zeros(0, int)
     supports = 2 * seats[~np.isin(seats, removed)]
+    ks_seats = np.broadcast_to(ks, (supports.size, f.size)).copy()
+    for x, tr in seat_tracks:
+        (at,) = np.nonzero(supports == 2 * int(node(x, "seat_tracks x_m")))
+        ks_seats[at] = track.support_stiffness(tr, f)
     rhs = np.zeros(n_dof, complex)
     rhs[2 * i_force] = 1.0
     out = np.empty((i_resp.size, f.size), complex)
     for q in range(f.size):
         ab = ei[q] * ab_bend + kga[q] * ab_shear - w2[q] * ab_mass
-        ab[3, supports] += ks[q]
+        ab[3, supports] += ks_seats[:, q]
         u = solve_banded((3, 3), ab, rhs, check_finite=False)
         out[:, q] = u[2 * i_resp]
     return out

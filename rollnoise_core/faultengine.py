@@ -7,7 +7,9 @@ tables' impulse-response length: ``w2f``; ``f2w`` is the same read along a movin
 path (reciprocity, :func:`along_path`), ``ff`` its rows at the other faults. Ground truth:
 one event per wheelset passing each fault, at the engine sample nearest to the wheelset's
 centre being over the support (``GroundTruthEvent.defect``: the index in
-``Scenario.support_faults``).
+``Scenario.support_faults``). A varied support (variability.py) and each support of a stiffness
+step are run as faults whose faulted law is the support with its factors: linear correction
+points (a step's events are at its x_m, none for variability).
 """
 
 from __future__ import annotations
@@ -20,7 +22,14 @@ from . import faultkernels as fk
 from . import supports as sp
 from . import trackside
 from .defects import GroundTruthEvent
-from .supportfaults import FAULT_REACH_M, VoidedSleeper, positions
+from .supportfaults import (
+    FAULT_REACH_M,
+    StiffnessStep,
+    VoidedSleeper,
+    correction_supports,
+    positions,
+    support_factors,
+)
 
 REST_S = 0.25  # the faults rest once no wheel has been within their reach for this long [s]
 TAPER_M = 2.0  # the last metres of the reach over which the transfers taper to zero [m]
@@ -35,29 +44,37 @@ def reach_taper(rel_m: np.ndarray) -> np.ndarray:
     return np.cos(0.5 * np.pi * edge) ** 2
 
 
-def support_law(tr, dt: float, kind: int = sp.NORMAL, gap_m: float = 0.0):
+def support_law(tr, dt: float, kind: int = sp.NORMAL, gap_m: float = 0.0, factors=(1.0, 1.0, 1.0)):
     """Parameters (supports.N_LW,), pad arms and ballast arms (2, n each) of one support of
-    the track ``tr`` for step dt [s] (supports.py)."""
+    the track ``tr`` for step dt [s] (supports.py); ``factors`` scale its pad stiffness, its
+    ballast stiffness and its sleeper mass (variability.py: the whole K(f) of each)."""
+    f_pad, f_bal, f_mass = factors
     kp0, kp, fp = tr.pad.arms(tr.damping)
     slab = tr.form == "slab"
     kb0, kb, fb = (0.0, np.zeros(0), np.zeros(0)) if slab else tr.ballast.arms(tr.damping)
     law = np.zeros(sp.N_LW)
-    law[sp.LW_MASS] = 0.0 if slab else tr.sleeper.mass_kg
-    law[sp.LW_KP0], law[sp.LW_KB0] = kp0, kb0
+    law[sp.LW_MASS] = 0.0 if slab else tr.sleeper.mass_kg * f_mass
+    law[sp.LW_KP0], law[sp.LW_KB0] = kp0 * f_pad, kb0 * f_bal
     law[sp.LW_GAP], law[sp.LW_KIND] = gap_m, kind
-    return law, sp.element_arms(kp, fp, dt), sp.element_arms(kb, fb, dt)
+    return law, sp.element_arms(kp * f_pad, fp, dt), sp.element_arms(kb * f_bal, fb, dt)
 
 
 def _parameters(fault, x_m: float) -> dict:
     return {"type": fault.type, **asdict(fault), "x_m": float(x_m)}
 
 
-def _laws(faults, tr, dt):
-    """Per fault, rows (healthy, faulted) of supports.support_law, arms padded to one length."""
+def _laws(s, supports, dt):
+    """Per corrected support, rows (healthy, faulted or varied) of supports.support_law, arms
+    padded to one length."""
+    tr = s.track
+    faults = {int(f.support): f for f in s.support_faults if not isinstance(f, StiffnessStep)}
+    factors = support_factors(s)
     rows = []
-    for f in faults:
-        kind = sp.ONE_SIDED if isinstance(f, VoidedSleeper) else sp.NONE
-        rows.append((support_law(tr, dt), support_law(tr, dt, kind, getattr(f, "gap_m", 0.0))))
+    for n in supports:
+        f = faults.get(n)
+        kind = sp.NORMAL if f is None else sp.ONE_SIDED if isinstance(f, VoidedSleeper) else sp.NONE
+        law = support_law(tr, dt, kind, getattr(f, "gap_m", 0.0), factors.get(n, (1.0, 1.0, 1.0)))
+        rows.append((support_law(tr, dt), law))
     n_p = max(r[i][1].shape[1] for r in rows for i in range(2))
     n_b = max(r[i][2].shape[1] for r in rows for i in range(2))
     law = np.array([[r[i][0] for i in range(2)] for r in rows])
@@ -113,10 +130,12 @@ class FaultSet:
 
     def __init__(self, scenario, fs_hz: float, n_lags: int, ring_len: int, use_cache: bool = True):
         s = scenario
-        self.faults, self.fs = s.support_faults, fs_hz
+        self.faults, self.fs = s.support_faults, fs_hz  # the faults first, then varied supports
         tr = s.track
         d = tr.spacing_m
-        self.x_m = positions(self.faults, d)
+        self.supports = correction_supports(s)
+        self.x_m = np.array(self.supports, float) * d
+        self.fault_x_m = positions(self.faults, d)  # where each fault's events are
         spec = trackside.SensorTableSpec(0.0, fs_hz, n_lags, FAULT_REACH_M)
         table, self.cache_info = trackside.sensor_table(tr, spec, use_cache=use_cache)
         rows, rel = table["rows"], table["rel"]
@@ -124,7 +143,7 @@ class FaultSet:
         rows = rows * reach_taper(rel)[:, None]
         step = d / spec.phases
         speed = s.speed_mps if s.kinematics == "moving" else 0.0
-        n_f = len(self.faults)
+        n_f = len(self.supports)
         f2w = along_path(rows, step, speed, fs_hz)
         ff = np.zeros((n_f, n_f, n_lags))
         for a in range(n_f):
@@ -132,7 +151,7 @@ class FaultSet:
                 r = int(round((self.x_m[a] - self.x_m[g] - rel[0]) / step))
                 if 0 <= r < rel.size:
                     ff[a, g] = rows[r]
-        law, pad, bal, state = _laws(self.faults, tr, 1.0 / fs_hz)
+        law, pad, bal, state = _laws(s, self.supports, 1.0 / fs_hz)
         n_rows, n_w = rows.shape[0], len(s.wheelsets)
         tables = np.zeros((2, n_f, n_rows + 2, n_lags + fk.GROUP))  # + zero rows and lags
         tables[0, :, :n_rows, :n_lags] = rows
@@ -169,7 +188,7 @@ class FaultSet:
         self.forces = np.zeros((2, n_f, 0))
 
     def __len__(self) -> int:
-        return len(self.faults)
+        return len(self.supports)
 
     def carry_from(self, old: FaultSet) -> None:
         """Keep the supports' states, the rings and the rest mode of ``old`` (a change of speed
@@ -195,7 +214,7 @@ class FaultSet:
         positions [m]; step_m the distance per sample): one event per passage."""
         out = []
         half = 0.5 * abs(step_m)
-        for k, (f, xf) in enumerate(zip(self.faults, self.x_m, strict=True)):
+        for k, (f, xf) in enumerate(zip(self.faults, self.fault_x_m, strict=True)):
             hit = (x >= xf - half) & (x < xf + half)
             for a, j in zip(*np.nonzero(hit), strict=True):
                 n = i0 + int(j)
@@ -207,7 +226,8 @@ class FaultSet:
 
     def describe(self) -> dict:
         return {
-            "support_faults": [_parameters(f, x) for f, x in zip(self.faults, self.x_m, strict=True)],
+            "support_faults": [_parameters(f, x) for f, x in zip(self.faults, self.fault_x_m, strict=True)],
+            "corrected_supports": len(self.supports),
             "fault_reach_m": FAULT_REACH_M,
             "fault_truncation": self.truncation,
             "fault_cross_lag0": self.cross_lag0,

@@ -42,8 +42,11 @@ class TableRail:
     """One wheelset; the rail as a moving-point Green's function table (greens.py)."""
 
     def __init__(self, sim: Simulator, s: Scenario):
-        if s.support_faults:
-            raise ValueError("engine = 'table': support faults need the harmonic engine (engine='harmonic')")
+        if s.support_faults or s.support_variability:
+            raise ValueError(
+                "engine = 'table': support faults and variability need the harmonic engine "
+                "(engine='harmonic')"
+            )
         self.sim = sim
         self._load(s)
         n = sim.n_lags
@@ -267,13 +270,14 @@ class HarmonicRail:
         """The support faults (faultengine.py), their laws' states and rings carried over a
         change of speed or track."""
         old = getattr(self, "faults", None)
-        self.fault_lags = self.sim.n_lags if s.support_faults else 0
+        corrected = s.support_faults or s.support_variability
+        self.fault_lags = self.sim.n_lags if corrected else 0
         self.faults = None
-        if s.support_faults:
+        if corrected:
             sim = self.sim
             ring_len = self.ring.shape[1] if hasattr(self, "ring") else RING_BLOCK + self._keep()
             self.faults = faultengine.FaultSet(s, sim.fs, sim.n_lags, ring_len, sim.use_cache)
-            if old is not None:  # support_faults cannot change at run time (timedomain.check_change)
+            if old is not None:  # neither can change at run time (timedomain.check_change)
                 self.faults.carry_from(old)
         self.fault_events = []
 

@@ -47,6 +47,7 @@ from .roughness import RoughnessSpectrum, combine, iso3095_limit
 from .sensors import WHEELSET_QUANTITIES, Measurement, TracksideSensor
 from .track import Ballast, Pad, Rail, Sleeper, Track
 from .train import Train, Wheelset
+from .variability import SupportVariability
 from .wheel import Wheel, WheelMode
 
 PADS_NPM = {"soft": 100e6, "stiff": 1000e6}
@@ -71,6 +72,8 @@ class Scenario:
     model either way (:meth:`for_wheelset` gives the scenario of one wheelset of a train);
     defects: wheel flats, rail joints, corrugation, out-of-round wheels (defects.py);
     support_faults: voided sleepers and missing fastenings (supportfaults.py);
+    support_variability: a stretch of supports that differ from each other (variability.py),
+    or None (a file's ``track.variability``);
     coupling_reach_m, wheels: how the time-domain engine steps the train, carried with the
     scenario so that a file can name them (the Simulator's arguments of the same names,
     when given, take precedence): the rail couples wheelsets at most ``coupling_reach_m``
@@ -94,6 +97,7 @@ class Scenario:
     measurements: tuple[Measurement, ...] = ()
     defects: tuple = ()
     support_faults: tuple = ()
+    support_variability: SupportVariability | None = None
     coupling_reach_m: float | None = None
     wheels: str = "all"
 
@@ -131,6 +135,10 @@ class Scenario:
             d.check_on(self)
         object.__setattr__(self, "support_faults", tuple(self.support_faults))
         supportfaults.check_on(self.support_faults, self.track)
+        if self.support_variability is not None:
+            if not isinstance(self.support_variability, SupportVariability):
+                raise ValueError("support_variability: must be a rollnoise_core SupportVariability or None")
+            self.support_variability.check_on(self.track)
         n_w = len(self.wheelsets)
         sensor_names = {s.name: s for s in self.sensors}
         for m in self.measurements:
@@ -293,6 +301,7 @@ _TYPES = {
     + (Train, Wheelset, TracksideSensor, Measurement)
     + tuple(DEFECT_CLASSES.values())
     + tuple(supportfaults.FAULT_CLASSES.values())
+    + (SupportVariability,)
 }
 
 
@@ -300,7 +309,7 @@ def _encode(obj):
     if dataclasses.is_dataclass(obj):
         out = {"__type__": type(obj).__name__}
         for f in dataclasses.fields(obj):
-            if f.name in ("defects", "support_faults") and not getattr(obj, f.name):
+            if f.name in ("defects", "support_faults", "support_variability") and not getattr(obj, f.name):
                 continue  # a fault-free scenario encodes as before faults existed (recorded bags)
             out[f.name] = _encode(getattr(obj, f.name))
         return out
@@ -318,7 +327,7 @@ def _decode(expected, data):
             raise ValueError(f"scenario: unknown type {data['__type__']!r}")
         kwargs = {}
         for f in dataclasses.fields(cls):
-            if f.name in data:
+            if f.name in data and f.init:  # not what __post_init__ derives (drawn supports)
                 kwargs[f.name] = _decode(None, data[f.name])
         return cls(**kwargs)
     if isinstance(data, list):

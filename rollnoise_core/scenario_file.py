@@ -29,6 +29,7 @@ A file is a mapping; every key is optional and a missing one keeps the value of 
     support_faults:              # faulted supports N at N d (supportfaults.py, docs/defects.md §6)
       - {type: voided_sleeper, support: 60, gap_m: 1.0e-3}
       - {type: missing_fastening, support: 75}
+      - {type: stiffness_step, x_m: 90.0, factor: 3.0, length_m: 20}   # a stiff section
 
 A bad key or value gets one line naming the file, the key and what is allowed.
 """
@@ -139,6 +140,10 @@ def _track_and_wheel(top: dict, source: str, s: Scenario, directory: Path) -> Sc
         if "pad_stiffness_npm" in top and isinstance(top["track"], dict) and "pad" in top["track"]:
             raise ScenarioFileError(f"{source}: pad_stiffness_npm and track.pad: give one of them")
         changes["track"] = scenario_track.track_from("track", top["track"], s.track)
+        if "variability" in top["track"]:
+            changes["support_variability"] = scenario_track.variability_from(
+                "track.variability", top["track"]["variability"], changes["track"]
+            )
     if "wheel" in top:
         changes["wheel"] = scenario_track.wheel_from("wheel", top["wheel"], s.wheel)
     if "wheel_roughness" in top:

@@ -13,6 +13,8 @@
       spacing_m: 0.6
       ballast: {stiffness_npm: 6.0e7, loss_factor: 1.0}   # static stiffness per rail seat
       damping: causal              # hysteretic | viscous | causal
+      variability: {first_support: 40, n_supports: 40, cov_pad: 0.25, cov_ballast: 0.3,
+                    cov_sleeper_mass: 0.05, correlation_length_m: 2.0, seed: 3}   # variability.py
     wheel: {radius_m: 0.42, unsprung_mass_kg: 550, modes: estimated-920}
     wheel_roughness: tread-braked-cast-iron   # a preset (roughness.WHEEL_ROUGHNESS), or
     #   {preset: disc-braked, offset_db: 3}, or {csv: levels.csv, offset_db: 0}
@@ -29,8 +31,12 @@ import dataclasses
 from pathlib import Path
 
 from . import roughness, track, validate, wheel
+from .variability import SupportVariability
 
-TRACK_KEYS = ("form", "rail", "pad", "sleeper_mass_kg", "spacing_m", "ballast", "damping")
+TRACK_KEYS = ("form", "rail", "pad", "sleeper_mass_kg", "spacing_m", "ballast", "damping", "variability")
+VARIABILITY_KEYS = tuple(
+    f.name for f in dataclasses.fields(SupportVariability) if f.init and f.name != "spacing_m"
+)
 RAIL_KEYS = (
     "section",
     *(f.name for f in dataclasses.fields(track.Rail) if f.name not in ("name", "f_ref_hz")),
@@ -60,7 +66,8 @@ def mapping(where: str, data, allowed) -> dict:
 
 
 def track_from(where: str, data, base: track.Track) -> track.Track:
-    """The ``track:`` mapping applied to ``base`` (the case's track)."""
+    """The ``track:`` mapping applied to ``base`` (the case's track); its ``variability`` is
+    :func:`variability_from`'s."""
     d = mapping(where, data, TRACK_KEYS)
     changes = {}
     if "form" in d:
@@ -81,6 +88,14 @@ def track_from(where: str, data, base: track.Track) -> track.Track:
 
         changes["damping"] = Damping(validate.choice(f"{where}.damping", d["damping"], MODELS))
     return base.replace(**changes)
+
+
+def variability_from(where: str, data, tr: track.Track) -> SupportVariability:
+    """The ``track.variability`` mapping on the track ``tr`` (variability.py)."""
+    d = mapping(where, data, VARIABILITY_KEYS)
+    if "first_support" not in d:
+        raise ValueError(f"{where}: key 'first_support' missing (the first varied support's index)")
+    return SupportVariability(**d, spacing_m=tr.spacing_m)
 
 
 #: a section name that YAML read as a number (60E1 = 600.0) -> the name

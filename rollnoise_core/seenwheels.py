@@ -30,7 +30,7 @@ import numpy as np
 
 from .kernels import GROUP
 from .scenario import Scenario
-from .supportfaults import FAULT_REACH_M, positions
+from .supportfaults import FAULT_REACH_M, correction_supports
 
 MARGIN_M = 1.0  # beyond the reach and the warm-up [m]
 PENDING, ACTIVE, DONE = 0, 1, 2
@@ -38,9 +38,9 @@ PENDING, ACTIVE, DONE = 0, 1, 2
 
 def site_points(scenario: Scenario) -> list[float]:
     """The track positions a run watches [m]: every trackside sensor point (gauges included)
-    and every faulted support."""
+    and every corrected (faulted or varied) support."""
     points = [x for sn in scenario.sensors for x in (sn.x_m, *(sn.shear_gauges_m or ()))]
-    return points + list(positions(scenario.support_faults, scenario.track.spacing_m))
+    return points + [n * scenario.track.spacing_m for n in correction_supports(scenario)]
 
 
 def default_x_start(scenario: Scenario, ramp_s: float, reach_m: float) -> float:
@@ -50,7 +50,7 @@ def default_x_start(scenario: Scenario, ramp_s: float, reach_m: float) -> float:
     points = site_points(scenario)
     if not (points and scenario.kinematics == "moving"):
         return 0.0
-    reach = max(reach_m, FAULT_REACH_M) if scenario.support_faults else reach_m
+    reach = max(reach_m, FAULT_REACH_M) if correction_supports(scenario) else reach_m
     return min(points) - reach - scenario.speed_mps * ramp_s - MARGIN_M
 
 

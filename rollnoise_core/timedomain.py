@@ -66,6 +66,7 @@ from .scenario import Scenario
 from .seenwheels import SeenWheels, default_x_start
 from .sensors import WHEELSET_QUANTITIES
 from .span import Span
+from .supportfaults import correction_supports
 from .trackside import FORMS
 from .train import MIN_SPACING_M
 
@@ -427,7 +428,7 @@ class Simulator:
             self.f_max,
             ir_s,
             self.sensor_reach,
-            np.concatenate([p0, np.zeros(len(s.support_faults))]),  # sources: wheels, then faults
+            np.concatenate([p0, np.zeros(len(correction_supports(s)))]),  # sources: wheels, then faults
             self.progress,
             self.use_cache,
             self.sensor_form,

@@ -304,6 +304,7 @@ class SimulatorRun:
             "sensors": [sn.name for sn in s.sensors],
             "defects": len(s.defects),
             "support_faults": len(s.support_faults),
+            "varied_supports": 0 if s.support_variability is None else s.support_variability.n_supports,
             "ground_truth_events": self.truth.published,
             "ground_truth": self.truth.kept,
             "measurements": [m.name for m in s.measurements],

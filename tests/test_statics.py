@@ -64,23 +64,29 @@ def test_rail_sections_have_the_standard_masses():
 
 
 def _fe_line(
-    tr: track.Track, x_s: float, grid: np.ndarray, kp_static: float | None = None, removed=()
+    tr: track.Track, x_s: float, grid: np.ndarray, kp_static: float | None = None, removed=(), factors=None
 ) -> np.ndarray:
     """The static line of the finite-element rail (decay.fe_transfer_receptances at 0.02 Hz,
     by reciprocity one solve) with real, static properties: nominal steel, the pad at
     ``kp_static`` (default: the track pad's value at DC), the ballast's value at DC, no loss;
-    the seats at ``removed`` [m] left out."""
+    the seats at ``removed`` [m] left out; ``factors`` {support: (pad, ballast, mass)} scale
+    those static stiffnesses at its seats (supportfaults.support_factors)."""
     kp = float(tr.pad.stiffness([0.0], tr.damping)[0].real) if kp_static is None else kp_static
     kb = float(tr.ballast.stiffness([0.0], tr.damping)[0].real)
-    static = tr.replace(
-        rail=dataclasses.replace(tr.rail, loss_factor=0.0),
-        pad=track.Pad(kp, 0.0),
-        ballast=track.Ballast(kb, 0.0),
-        damping=Damping("viscous"),
-    )
+
+    def static(f_pad=1.0, f_bal=1.0):
+        return tr.replace(
+            rail=dataclasses.replace(tr.rail, loss_factor=0.0),
+            pad=track.Pad(kp * f_pad, 0.0),
+            ballast=track.Ballast(kb * f_bal, 0.0),
+            damping=Damping("viscous"),
+        )
+
+    seats = [] if factors is None else factors.items()
     fe = decay.fe_transfer_receptances(
-        static, [0.02], x_s, grid, elements_per_bay=16, bays_each_side=60, removed_m=removed
-    )
+        static(), [0.02], x_s, grid, elements_per_bay=16, bays_each_side=60, removed_m=removed,
+        seat_tracks=[(n * tr.spacing_m, static(fp, fb)) for n, (fp, fb, _) in seats],
+    )  # fmt: skip
     return P0 * fe[:, 0].real
 
 

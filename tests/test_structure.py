@@ -19,7 +19,8 @@ MODULE_MAX, CLASS_MAX, NODE_CLASS_MAX = 700, 400, 300
 LAYERS = {
     "base": "_moved validate fileio yamlio cache chunk stages spectra vectfit supports faultkernels kernels "
     "tablekernels",
-    "model": "options damping wheel contact track train roughness defects supportfaults sensors scenario "
+    "model": "options damping wheel contact track train roughness defects supportfaults variability sensors "
+    "scenario "
     "freqdomain decay "
     "radiation section2d",
     "engine": "greens railfit faultengine railengines contactinput seenwheels trackside outputstages span "

@@ -12,7 +12,7 @@ import rollnoise_core as rc
 from rollnoise_core import supports, track
 from rollnoise_core.chunk import Chunk
 from rollnoise_core.faultengine import support_law
-from rollnoise_core.supportfaults import MissingFastening, VoidedSleeper
+from rollnoise_core.supportfaults import MissingFastening, StiffnessStep, VoidedSleeper, support_factors
 from rollnoise_core.timedomain import Simulator
 
 FS = 25600.0
@@ -213,5 +213,53 @@ def test_bad_support_faults_get_one_line_errors():
     with pytest.raises(ValueError, match=r"^support_faults\[1\] support = 3: support has two faults"):
         rc.case("stiff-300").replace(support_faults=(VoidedSleeper(3), MissingFastening(3)))
     s = rc.case("stiff-300").replace(support_faults=(MissingFastening(3),))
-    with pytest.raises(ValueError, match=r"^engine = 'table': support faults need the harmonic engine"):
+    with pytest.raises(
+        ValueError, match=r"^engine = 'table': support faults and variability need the harmonic"
+    ):
         Simulator(s, engine="table")
+    with pytest.raises(ValueError, match=r"^stiffness_step factor = 20: must be in \[0.1, 10\]"):
+        StiffnessStep(10.0, 20.0)
+    with pytest.raises(ValueError, match=r"^stiffness_step length_m = 100: must be in \[1, 60\] m"):
+        StiffnessStep(10.0, 2.0, 100.0)
+    steps = (StiffnessStep(10.0, 2.0, 5.0), StiffnessStep(14.0, 0.5))
+    with pytest.raises(
+        ValueError, match=r"^support_faults\[1\] stiffness_step x_m = 14 m: overlaps another step$"
+    ):
+        rc.case("stiff-300").replace(support_faults=steps)
+
+
+@pytest.mark.slow
+def test_slow_wheel_over_a_stiffness_step_follows_the_fe_rail():
+    """5 m/s onto a section three times as stiff (pads and ballast) that starts 0.1 m before
+    support 20 and runs 8 m (15 supports), the sensor 6/16 of a bay after support 20: within
+    2 % of the peak of the FE rail with those seats stiffened, over +-10 m; the step lowers
+    the deflection there by more than a quarter."""
+    s = rc.case("soft-300").replace(speed_mps=5.0)
+    d = s.track.spacing_m
+    x_s = 20 * d + 6 / 16 * d
+    step = StiffnessStep(20 * d - 0.1, 3.0, 8.0)
+    stepped = s.replace(support_faults=(step,))
+    assert step.supports(d) == list(range(20, 35))
+    line, grid = _line(stepped, x_s)
+    fe = _fe_line(s.track, x_s, grid, factors=support_factors(stepped))
+    peak = np.abs(fe).max()
+    assert np.abs(line - fe).max() < 0.02 * peak
+    assert peak < 0.75 * np.abs(_fe_line(s.track, x_s, grid)).max()
+
+
+def test_a_stiffness_step_gives_one_event_per_wheelset_at_its_start():
+    """A bogie onto a 2 m stiff section: one stiffness_step event per wheelset, at the sample
+    nearest to its centre being at x_m, with the step's parameters."""
+    s = rc.case("stiff-200").replace(train=rc.train.Train((rc.train.Wheelset(0.0), rc.train.Wheelset(2.5))))
+    x = 30 * s.track.spacing_m + 0.2
+    s = s.replace(support_faults=(StiffnessStep(x, 2.0, 2.0),))
+    sim = Simulator(s, seed=1)
+    n = int((x + 2.5 + 0.5 - sim.x_start) / s.speed_mps * sim.fs)
+    events = [e for sp in sim.spans(n, 8192) for e in sp.events]
+    assert [(e.type, e.wheelset, e.defect) for e in events] == [
+        ("stiffness_step", 0, 0),
+        ("stiffness_step", 1, 0),
+    ]
+    for e in events:
+        assert abs(e.x_m - x) <= 0.5 * s.speed_mps / sim.fs
+        assert e.parameters == {"type": "stiffness_step", "x_m": x, "factor": 2.0, "length_m": 2.0}

@@ -1,6 +1,8 @@
 # Where and when a simulated defect acts (rollnoise_core/defects.py, docs/defects.md §4).
 # One message per event: every impact of a wheel flat (once per revolution), every passage
-# of a wheelset over a rail joint, the entry into and the exit from a corrugated span.
+# of a wheelset over a rail joint, the entry into and the exit from a corrugated span, and
+# every wheelset passage over a support fault (a voided sleeper, a missing fastening, the
+# start of a stiffness step).
 
 # header.stamp: simulated time of the event's sample (sample_index / fs after the start).
 std_msgs/Header header
@@ -12,6 +14,7 @@ string TYPE_CORRUGATION_ENTRY=corrugation_entry
 string TYPE_CORRUGATION_EXIT=corrugation_exit
 string TYPE_VOIDED_SLEEPER=voided_sleeper
 string TYPE_MISSING_FASTENING=missing_fastening
+string TYPE_STIFFNESS_STEP=stiffness_step
 string type
 
 # Wheelset that meets the defect (0 = leading).
