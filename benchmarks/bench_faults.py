@@ -1,6 +1,9 @@
 """The cost of support faults: a coach (examples/voided-sleeper.yaml, 120 km/h, stiff pads, 4
 rail displacement sensors and a 4-crib WILD site) over three voided sleepers in a row, against
-the same coach and sensors over the uniform track.
+the same coach and sensors over the uniform track, and (``--varied N``, default 20) over the
+three voided sleepers with the N supports around them varied (variability.py: pad and ballast
+CoV 0.2, sleeper mass 0.05, correlation length 1 m): the issue's "coach with variability and
+3 voided sleepers".
 
 Both runs simulate the whole passage (from sample 0 until the last wheelset has left the
 faults' reach), interleaved chunk by chunk over ``--repeats`` passages so that load on the
@@ -8,7 +11,7 @@ shared machine hits both alike; the minimum per chunk is summed. Prints ns per e
 each, their ratio, and the share of samples with a wheel within a fault's reach (where the
 faults cost anything). One core.
 
-Run: python benchmarks/bench_faults.py [--repeats N]
+Run: python benchmarks/bench_faults.py [--repeats N] [--varied N]
 """
 
 from __future__ import annotations
@@ -23,6 +26,7 @@ import numpy as np
 from rollnoise_core import scenario_file
 from rollnoise_core.supportfaults import FAULT_REACH_M
 from rollnoise_core.timedomain import Simulator
+from rollnoise_core.variability import SupportVariability
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "voided-sleeper.yaml"
 CHUNK = 2048
@@ -31,18 +35,22 @@ CHUNK = 2048
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--varied", type=int, default=20)
     args = ap.parse_args()
     faulted = scenario_file.load(EXAMPLE)
     uniform = faulted.replace(support_faults=())
+    first = faulted.support_faults[1].support - args.varied // 2
+    v = SupportVariability(first, args.varied, 0.2, 0.2, 0.05, 1.0, 1, faulted.track.spacing_m)
+    varied = faulted.replace(support_variability=v)
     probe = Simulator(faulted)
-    x_f = [f.support * faulted.track.spacing_m for f in faulted.support_faults]
+    x_f = [n * faulted.track.spacing_m for n in v.supports]  # the voids are among them
     rear = max(w.offset_m for w in faulted.wheelsets)
     n = int((max(x_f) + FAULT_REACH_M + rear - probe.x_start) / faulted.speed_mps * probe.fs)
     n_chunks = -(-n // CHUNK)
-    best = {"uniform": np.full(n_chunks, np.inf), "faults": np.full(n_chunks, np.inf)}
+    best = {k: np.full(n_chunks, np.inf) for k in ("uniform", "faults", "varied")}
     print(f"load {os.getloadavg()[0]:.2f}; {n_chunks * CHUNK} samples per passage, {args.repeats} passages")
     for _ in range(args.repeats):
-        sims = {"uniform": Simulator(uniform), "faults": Simulator(faulted)}
+        sims = {"uniform": Simulator(uniform), "faults": Simulator(faulted), "varied": Simulator(varied)}
         for c in range(n_chunks):
             for name, sim in sims.items():
                 t = time.perf_counter()
@@ -54,11 +62,13 @@ def main() -> None:
         for x in x_f:
             near |= np.abs(lead - w.offset_m - x) < FAULT_REACH_M
     ns = {k: v.sum() / (n_chunks * CHUNK) * 1e9 for k, v in best.items()}
-    for label, key in (("uniform coach", "uniform"), ("3 voided sleepers", "faults")):
+    labels = {"uniform": "uniform coach", "faults": "3 voided sleepers",
+              "varied": f"3 voided sleepers among {args.varied} varied supports"}  # fmt: skip
+    for key, label in labels.items():
         rtf = 1e9 / ns[key] / probe.fs
-        print(f"{label}: {ns[key]:.0f} ns per sample ({rtf:.2f}x real time)")
-    ratio = ns["faults"] / ns["uniform"]
-    print(f"ratio {ratio:.3f}; a wheel within a fault's reach in {near.mean():.0%} of samples")
+        print(f"{label}: {ns[key]:.0f} ns per sample ({rtf:.2f}x real time), "
+              f"{ns[key] / ns['uniform']:.2f}x the uniform coach")  # fmt: skip
+    print(f"a wheel within reach of a corrected support in {near.mean():.0%} of samples")
     print(f"load {os.getloadavg()[0]:.2f} at the end")
 
 

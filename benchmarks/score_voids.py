@@ -13,10 +13,14 @@ Each run is one passage with a new roughness seed, from the default start until 
 wheelset is 3 m past the last sensor. A voided sleeper is detected when a detection lies
 within one support of it; a detection with no voided sleeper within one support is a false
 alarm; the position error is the distance in supports from a detection to the nearest void.
-The sensors are ideal (no noise) and the healthy supports identical: the false-alarm rate
-measures the detector on a uniform track, not on real support variability.
+The sensors are ideal (no noise). By default the healthy supports are identical, so the
+false-alarm rate measures the detector on a uniform track; ``--cov C`` varies the 20 supports
+72 .. 91 around the sensors (variability.py: pad and ballast stiffness CoV C, sleeper mass
+C / 3, independent supports, a new draw per run), the real track's spread the threshold must
+stand against. ``--cases`` picks cases (comma-separated names of CASES).
 
-Usage: python benchmarks/score_voids.py [--seeds 50] [--workers 2] [--json out.json]
+Usage: python benchmarks/score_voids.py [--seeds 50] [--workers 2] [--cov 0.2]
+       [--cases "healthy,1 x 1 mm"] [--json out.json]
 """
 
 from __future__ import annotations
@@ -34,6 +38,7 @@ import numpy as np
 from rollnoise_core import monitoring, scenario_file
 from rollnoise_core.supportfaults import VoidedSleeper
 from rollnoise_core.timedomain import Simulator
+from rollnoise_core.variability import SupportVariability
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "voided-sleeper.yaml"
 SPEEDS_KMH = (80.0, 120.0, 160.0)
@@ -48,16 +53,20 @@ CASES = {
 PAST_M = 3.0
 
 
-def scenario(case: str, speed_kmh: float):
+def scenario(case: str, speed_kmh: float, cov: float = 0.0, seed: int = 0):
     s = scenario_file.load(EXAMPLE)
     sensors = tuple(x for x in s.sensors if x.shear_gauges_m is None)
-    return s.replace(sensors=sensors, support_faults=CASES[case], speed_mps=speed_kmh / 3.6)
+    s = s.replace(sensors=sensors, support_faults=CASES[case], speed_mps=speed_kmh / 3.6)
+    if cov > 0:
+        v = SupportVariability(72, 20, cov, cov, cov / 3, 0.0, seed, s.track.spacing_m)
+        s = s.replace(support_variability=v)
+    return s
 
 
 def run_case(args: tuple) -> dict:
-    """One passage: (case, speed, seed) -> its detections scored."""
-    case, speed_kmh, seed = args
-    s = scenario(case, speed_kmh)
+    """One passage: (case, speed, seed, cov) -> its detections scored."""
+    case, speed_kmh, seed, cov = args
+    s = scenario(case, speed_kmh, cov, seed)
     sim = Simulator(s, seed=seed)
     mon = monitoring.Monitor.for_simulator(sim)
     last = max(x.x_m for x in s.sensors) + max(w.offset_m for w in s.wheelsets) + PAST_M
@@ -85,9 +94,9 @@ def mon_ratio(mon) -> float:
     return float(np.nanmax(mon.voided_sleeper_ratios()))
 
 
-def summarize(records: list[dict]) -> list[dict]:
+def summarize(records: list[dict], cases) -> list[dict]:
     rows = []
-    for case in CASES:
+    for case in cases:
         for v in SPEEDS_KMH:
             rs = [r for r in records if r["case"] == case and r["speed_kmh"] == v]
             voids = sum(r["voids"] for r in rs)
@@ -111,16 +120,23 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=50)
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--cov", type=float, default=0.0)
+    ap.add_argument("--cases", default=",".join(CASES))
     ap.add_argument("--json", type=Path)
     a = ap.parse_args()
+    cases = [c.strip() for c in a.cases.split(",")]
+    bad = [c for c in cases if c not in CASES]
+    if bad:
+        raise SystemExit(f"--cases: {bad[0]!r} is not a case ({', '.join(CASES)})")
     for v in SPEEDS_KMH:  # build the tables once, before the workers load them from the cache
-        Simulator(scenario("3 x 1 mm", v))
-    jobs = [(c, v, seed) for c in CASES for v in SPEEDS_KMH for seed in range(a.seeds)]
+        Simulator(scenario("3 x 1 mm", v, a.cov))
+    jobs = [(c, v, seed, a.cov) for c in cases for v in SPEEDS_KMH for seed in range(a.seeds)]
     t0 = time.monotonic()
-    print(f"{len(jobs)} passages on {a.workers} worker(s), load {os.getloadavg()[0]:.2f}", flush=True)
+    print(f"{len(jobs)} passages on {a.workers} worker(s), support CoV {a.cov:g}, load "
+          f"{os.getloadavg()[0]:.2f}", flush=True)  # fmt: skip
     with ProcessPoolExecutor(a.workers) as pool:
         records = list(pool.map(run_case, jobs, chunksize=4))
-    rows = summarize(records)
+    rows = summarize(records, cases)
     print(f"{time.monotonic() - t0:.0f} s, load {os.getloadavg()[0]:.2f}")
     print(f"{'case':12s} {'km/h':>5s} {'runs':>4s} {'detected':>8s} {'FA':>3s} {'FA/h (95%)':>11s} "
           f"{'pos. err max/med':>16s} {'max ratio, median':>17s}")  # fmt: skip
