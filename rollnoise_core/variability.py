@@ -56,7 +56,8 @@ class SupportVariability:
         validate.in_range("variability correlation_length_m", self.correlation_length_m, 0.0, 1000.0, "m")
         validate.integer("variability seed", self.seed, 0, 2**63 - 1)
         validate.in_range("variability spacing_m", self.spacing_m, 0.1, 2.0, "m")
-        object.__setattr__(self, "drawn", tuple(map(tuple, self._draw().tolist())))
+        rows = self._draw().tolist()
+        object.__setattr__(self, "drawn", tuple((int(r[0]), r[1], r[2], r[3]) for r in rows))
 
     def _draw(self) -> np.ndarray:
         n = self.n_supports

@@ -168,3 +168,21 @@ def test_bad_variability_in_a_file_gets_one_line_errors():
     with pytest.raises(ValueError, match=r"engine = 'table': support faults and variability"):
         Simulator(rc.case("soft-300").replace(support_variability=_var(rc.case("soft-300"), 0, 5, 0.1)),
                   engine="table")  # fmt: skip
+
+
+def test_a_sweep_varies_the_draws_by_key_path():
+    """track.variability.seed and .cov_pad as sweep parameters: each run draws its own supports."""
+    from rollnoise_core import sweep
+
+    data = {
+        "base": {"case": "soft-300", "track": {"variability": {"first_support": 10, "n_supports": 5}}},
+        "sampling": "grid",
+        "duration_s": 1.0,
+        "parameters": {
+            "track.variability.seed": {"values": [1, 2]},
+            "track.variability.cov_pad": {"values": [0.1, 0.3]},
+        },
+    }
+    runs = [r.scenario.support_variability for r in sweep.parse(data).runs]
+    assert [(v.seed, v.cov_pad) for v in runs] == [(1, 0.1), (1, 0.3), (2, 0.1), (2, 0.3)]
+    assert len({v.drawn for v in runs}) == 4 and all(v.drawn[0][0] == 10 for v in runs)
