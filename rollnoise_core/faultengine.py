@@ -153,9 +153,11 @@ class FaultSet:
                     ff[a, g] = rows[r]
         law, pad, bal, state = _laws(s, self.supports, 1.0 / fs_hz)
         n_rows, n_w = rows.shape[0], len(s.wheelsets)
-        tables = np.zeros((2, n_f, n_rows + 2, n_lags + fk.GROUP))  # + zero rows and lags
-        tables[0, :, :n_rows, :n_lags] = rows
-        tables[1, :, :n_rows, :n_lags] = f2w
+        # every support sits at bay phase 0, so all share one w2f and one f2w table (the
+        # kernels read row 0 of their first axis)
+        tables = np.zeros((2, 1, n_rows + 2, n_lags + fk.GROUP))  # + zero rows and lags
+        tables[0, 0, :n_rows, :n_lags] = rows
+        tables[1, 0, :n_rows, :n_lags] = f2w
         ff_padded = np.zeros((n_f, n_f + 2, n_lags + fk.GROUP))  # + zero rows and lags
         ff_padded[:, :n_f, :n_lags] = ff
         rec_rows = np.zeros((3, n_f, max(n_w, n_f), fk.GROUP), np.int64)

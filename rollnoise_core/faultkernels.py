@@ -8,10 +8,12 @@ track's own support there, so a fault whose support behaves as a healthy one add
 The periodic track carries the rest, through three tables of its displacement response
 (rows: source or receiver positions ``x0_f + r step``; lags at the engine rate):
 
-* ``w2f[f, r, j]``: at x_f, j samples after a unit impulse at row r's position (the moving
+* ``w2f[0, r, j]``: at x_f, j samples after a unit impulse at row r's position (the moving
   wheels feed u_f: scatter form, one row pair per wheel and sample);
-* ``f2w[f, r, j]``: at the position a wheel at row r's position reaches j samples later,
+* ``f2w[0, r, j]``: at the position a wheel at row r's position reaches j samples later,
   after an impulse at x_f (by reciprocity ``w2f`` read along the wheel's path);
+
+  one table each for all faults (every support sits at bay phase 0; rows relative to x0_f);
 * ``ff[f, g, j]``: at x_g after an impulse at x_f.
 
 Per sample (:func:`begin`, :func:`wheel_terms` and :func:`wheel_force` per wheel, :func:`finish`):
@@ -151,7 +153,7 @@ def wheel_terms(w2f, x0, step, coef, ring, acc, hk, x):
         b, w = _row(x0, step, w2f.shape[1] - 2, f, x)
         if b < 0:
             continue
-        w0 = (1.0 - w) * w2f[f, b, 0] + w * w2f[f, b + 1, 0]
+        w0 = (1.0 - w) * w2f[0, b, 0] + w * w2f[0, b + 1, 0]
         if w0 == 0.0:
             continue
         dy += w0 * (coef[f, C_D0] + coef[f, C_D1] * (ring[f, hk] + acc[f])) / coef[f, C_DEN]
@@ -168,9 +170,9 @@ def wheel_force(w2f, x0, step, ring, acc, rows, wts, hk, k, a, x, force):
         if b < 0:
             continue
         ca, cb = force * (1.0 - w), force * w
-        acc[f] += ca * w2f[f, b, 0] + cb * w2f[f, b + 1, 0]
+        acc[f] += ca * w2f[0, b, 0] + cb * w2f[0, b + 1, 0]
         for j in range(1, GROUP - k):
-            ring[f, hk + j] += ca * w2f[f, b, j] + cb * w2f[f, b + 1, j]
+            ring[f, hk + j] += ca * w2f[0, b, j] + cb * w2f[0, b + 1, j]
         rows[0, f, a, k], wts[0, f, a, k], wts[1, f, a, k] = b, ca, cb
 
 
@@ -211,7 +213,7 @@ def finish(
                 continue
             ca, cb = phi * (1.0 - w), phi * w
             for j in range(1, GROUP - k):
-                rings[a, hk + j] += ca * f2w[f, b, j] + cb * f2w[f, b + 1, j]
+                rings[a, hk + j] += ca * f2w[0, b, j] + cb * f2w[0, b + 1, j]
             rows[1, f, a, k], wts[2, f, a, k], wts[3, f, a, k] = b, ca, cb
 
 
@@ -223,8 +225,8 @@ def group_pass(w2f, f2w, ff, ring, rows, wts, hh, rings):
     n_f, n_w, n = ring.shape[0], rings.shape[0], w2f.shape[2] - GROUP - 1
     for f in range(n_f):
         for a in range(n_w):
-            _pass(ring, f, hh, w2f, f, rows, wts, 0, 0, f, a, n)
-            _pass(rings, a, hh, f2w, f, rows, wts, 1, 2, f, a, n)
+            _pass(ring, f, hh, w2f, 0, rows, wts, 0, 0, f, a, n)
+            _pass(rings, a, hh, f2w, 0, rows, wts, 1, 2, f, a, n)
         for g in range(n_f):
             _pass(ring, g, hh, ff, f, rows, wts, 2, 4, f, g, n)
     reset(rows, wts, w2f.shape[1] - 2, ff.shape[1] - 1)

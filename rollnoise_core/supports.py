@@ -32,6 +32,10 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from . import jitcache
+
+jitcache.guard()  # the kernel modules' root import: before any kernel leaves numba's cache
+
 NORMAL, ONE_SIDED, NONE = 0, 1, 2
 
 LW_MASS = 0  # half sleeper [kg] (0: slab, the pad on rigid ground)

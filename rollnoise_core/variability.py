@@ -24,7 +24,8 @@ import numpy as np
 
 from . import validate
 
-MAX_SUPPORTS = 200  # the largest stretch of varied supports
+MAX_SUPPORTS = 100  # the largest stretch: the engine's support-to-support table holds
+# n^2 rows of 40 ms (84 MB at 100 supports) and its passes grow with n^2 (docs/engine.md §6)
 MAX_COV = 1.0
 
 #: The columns of ``SupportVariability.drawn``

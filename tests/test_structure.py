@@ -17,7 +17,8 @@ MODULE_MAX, CLASS_MAX, NODE_CLASS_MAX = 700, 400, 300
 #: the core's layers, bottom up (the module map of rollnoise_core/__init__.py): a module imports
 #: only from its own layer and those below
 LAYERS = {
-    "base": "_moved validate fileio yamlio cache chunk stages spectra vectfit supports faultkernels kernels "
+    "base": "_moved validate fileio yamlio cache jitcache chunk stages spectra vectfit supports faultkernels "
+    "kernels "
     "tablekernels",
     "model": "options damping wheel contact track train roughness defects supportfaults variability sensors "
     "scenario "

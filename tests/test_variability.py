@@ -29,7 +29,7 @@ def test_the_draws_have_the_asked_mean_spread_and_correlation():
     neighbours is exp(-d / L); the same seed draws the same supports, another seed others."""
     s = rc.case("soft-300")
     d = s.track.spacing_m
-    draws = np.array([_var(s, 0, 200, 0.3, 2.0, seed).drawn for seed in range(50)])  # (50, 200, 4)
+    draws = np.array([_var(s, 0, 100, 0.3, 2.0, seed).drawn for seed in range(100)])  # (100, 100, 4)
     pad = draws[:, :, 1]
     assert abs(pad.mean() - 1.0) < 0.02
     assert abs(pad.std() / pad.mean() - 0.3) < 0.02
@@ -37,7 +37,7 @@ def test_the_draws_have_the_asked_mean_spread_and_correlation():
     z = (z - z.mean()) / z.std()
     rho = np.mean(z[:, 1:] * z[:, :-1])
     assert abs(rho - np.exp(-d / 2.0)) < 0.03, rho
-    independent = np.log(np.array([_var(s, 0, 200, 0.3, 0.0, seed).drawn for seed in range(50)])[:, :, 1])
+    independent = np.log(np.array([_var(s, 0, 100, 0.3, 0.0, seed).drawn for seed in range(100)])[:, :, 1])
     assert abs(np.mean(independent[:, 1:] * independent[:, :-1]) / independent.var()) < 0.05
     assert _var(s, 5, 10, 0.3, seed=7).drawn == _var(s, 5, 10, 0.3, seed=7).drawn
     assert _var(s, 5, 10, 0.3, seed=7).drawn != _var(s, 5, 10, 0.3, seed=8).drawn
