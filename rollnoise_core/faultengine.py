@@ -32,6 +32,7 @@ from .supportfaults import (
 )
 
 REST_S = 0.25  # the faults rest once no wheel has been within their reach for this long [s]
+DIVERGED_LOADS = 10.0  # a correction force above this many times the train's weight diverged
 TAPER_M = 2.0  # the last metres of the reach over which the transfers taper to zero [m]
 
 
@@ -136,6 +137,8 @@ class FaultSet:
         self.supports = correction_supports(s)
         self.x_m = np.array(self.supports, float) * d
         self.fault_x_m = positions(self.faults, d)  # where each fault's events are
+        self.force_bound_n = DIVERGED_LOADS * sum(w.preload_n for w in s.wheelsets)
+        self.max_factor = max((max(f) for f in support_factors(s).values()), default=1.0)
         spec = trackside.SensorTableSpec(0.0, fs_hz, n_lags, FAULT_REACH_M)
         table, self.cache_info = trackside.sensor_table(tr, spec, use_cache=use_cache)
         rows, rel = table["rows"], table["rel"]
@@ -204,6 +207,22 @@ class FaultSet:
         """The arrays for one kernel call over wheel positions ``x`` (n_w, n) [m]."""
         self.forces = np.zeros((2, len(self), x.shape[1]))
         return self.arrays._replace(x=np.ascontiguousarray(x), out=self.forces)
+
+    def check(self, i0: int) -> None:
+        """A one-line error if the last call's correction forces (from sample ``i0``) diverged:
+        non-finite, or above DIVERGED_LOADS times the train's weight on one support. Many
+        strongly stiffened supports can make the discrete correction loop unstable
+        (docs/engine.md §6, "Stability"); no output is written from a diverged run."""
+        phi = self.forces[0]
+        bad = ~(np.abs(phi) <= self.force_bound_n)
+        if bad.any():
+            f, j = np.unravel_index(np.argmax(bad), bad.shape)
+            raise ValueError(
+                f"support corrections diverged at sample {i0 + j} (support {self.supports[f]}): "
+                f"{len(self.supports)} corrected supports with stiffness factors up to "
+                f"{self.max_factor:.3g} are beyond what the engine keeps stable on this track "
+                "(docs/engine.md §6, Stability); use smaller factors or fewer supports"
+            )
 
     def sources(self, force: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The wheels' forces and positions (n_w, n) with the faults' correction forces at

@@ -433,6 +433,7 @@ class HarmonicRail:
                 for o, r in zip(out, res, strict=True):
                     o[rows, sl] = r[rows]
                 if self.faults is not None:
+                    self.faults.check(i0 + done)
                     fault_forces.append(self.faults.forces)
             done = stop
             if self.old is not None and i0 + done >= self.old[2]:

@@ -263,3 +263,23 @@ def test_a_stiffness_step_gives_one_event_per_wheelset_at_its_start():
     for e in events:
         assert abs(e.x_m - x) <= 0.5 * s.speed_mps / sim.fs
         assert e.parameters == {"type": "stiffness_step", "x_m": x, "factor": 2.0, "length_m": 2.0}
+
+
+def test_a_diverging_correction_stops_the_run_with_one_line():
+    """Eight supports three times as stiff on the stiff-pad track diverge (docs/engine.md §6,
+    Stability): the run stops with a one-line error naming the support and the factor,
+    instead of writing non-finite samples; twice as stiff stays bounded over the same run."""
+    base = rc.case("stiff-300").replace(speed_mps=20.0)
+
+    def run(factor):
+        sim = Simulator(base.replace(support_faults=(StiffnessStep(20.0, factor, 4.0),)), seed=1)
+        n = int((24.0 - sim.x_start) / base.speed_mps * sim.fs)
+        return np.concatenate([sp.chunk["wheelset_0/contact_force"] for sp in sim.spans(n, 8192)])
+
+    with pytest.raises(
+        ValueError, match=r"^support corrections diverged at sample \d+ \(support 3\d\): 8 corrected"
+    ) as e:
+        run(3.0)
+    assert "\n" not in str(e.value) and "factors up to 3" in str(e.value)
+    force = run(2.0)
+    assert np.isfinite(force).all() and force.max() < 2 * base.preload_n
