@@ -121,6 +121,7 @@ NO_FAULTS = fk.FaultArrays(
     np.zeros((0, 0)),
     np.zeros((2, 0, 0)),
     1.0,
+    np.zeros((0, 0), np.bool_),
 )  # the kernel's argument without faults
 
 
@@ -149,11 +150,13 @@ class FaultSet:
         n_f = len(self.supports)
         f2w = along_path(rows, step, speed, fs_hz)
         ff = np.zeros((n_f, n_f, n_lags))
+        near = np.zeros((n_f, n_f), np.bool_)  # pairs within the reach (the others: zero rows)
         for a in range(n_f):
             for g in range(n_f):  # at x_g after an impulse at x_a: g's row at x_a - x_g
                 r = int(round((self.x_m[a] - self.x_m[g] - rel[0]) / step))
                 if 0 <= r < rel.size:
                     ff[a, g] = rows[r]
+                    near[a, g] = bool(rows[r].any())
         law, pad, bal, state = _laws(s, self.supports, 1.0 / fs_hz)
         n_rows, n_w = rows.shape[0], len(s.wheelsets)
         # every support sits at bay phase 0, so all share one w2f and one f2w table (the
@@ -185,6 +188,7 @@ class FaultSet:
             np.zeros((0, 0)),
             np.zeros((2, n_f, 0)),
             1.0 / fs_hz,
+            near,
         )
         off = [abs(ff[a, g, 0]) / abs(ff[a, a, 0]) for a in range(n_f) for g in range(n_f) if g != a]
         self.cross_lag0 = max(off, default=0.0)  # left out of the same-sample solve (faultkernels)

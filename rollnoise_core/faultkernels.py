@@ -40,9 +40,10 @@ GROUP = 4  # the samples whose later lags go into the rings in one pass (kernels
 # x: (n_w, n) wheel positions [m] of the call; out: (2, n_f, n) the correction forces Phi and
 # the faulted supports' forces R_f [N]
 # rows (3, n_f, max(n_w, n_f), GROUP) int64 and wts (6, ...) float: the group's records for
-# group_pass (wheel -> fault rows and weights, fault -> wheel, fault -> fault)
+# group_pass (wheel -> fault rows and weights, fault -> wheel, fault -> fault); near: (n_f, n_f)
+# bool, the pairs whose ff row is not zero (within the reach): the others get no pass
 FaultArrays = namedtuple(
-    "FaultArrays", "w2f f2w ff x0 step law pad bal state ring acc coef rows wts mode x out dt"
+    "FaultArrays", "w2f f2w ff x0 step law pad bal state ring acc coef rows wts mode x out dt near"
 )
 C_D0 = 0  # rho0_h - rho0_f
 C_D1 = 1  # rho1_h - rho1_f
@@ -178,7 +179,28 @@ def wheel_force(w2f, x0, step, ring, acc, rows, wts, hk, k, a, x, force):
 
 @njit(cache=True, inline="always", fastmath={"contract"})
 def finish(
-    f2w, ff, x0, step, law, pad, bal, state, coef, ring, acc, rows, wts, xs, out, dt, hk, k, i, rings, active
+    f2w,
+    ff,
+    near,
+    x0,
+    step,
+    law,
+    pad,
+    bal,
+    state,
+    coef,
+    ring,
+    acc,
+    rows,
+    wts,
+    xs,
+    out,
+    dt,
+    hk,
+    k,
+    i,
+    rings,
+    active,
 ):
     """End of sample i, sample k of the group (ring slot hk; wheel positions ``xs[:, i]``):
     every fault's force into ``out``, its law advanced, and its effect on the wheels'
@@ -202,6 +224,8 @@ def finish(
         out[0, f, i] = phi
         out[1, f, i] = r_f
         for g in range(n_f):
+            if not near[f, g]:  # beyond the reach: a zero row, no pass
+                continue
             for j in range(1, GROUP - k):
                 ring[g, hk + j] += phi * ff[f, g, j]
             rows[2, f, g, k], wts[4, f, g, k] = g, phi

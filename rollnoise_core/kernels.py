@@ -440,7 +440,7 @@ def run_harmonic(model, inp, head, banks, wheel, params, state, out, faults):
     )  # fmt: skip
     f_state, f_ring, f_acc, f_coef = faults.state, faults.ring, faults.acc, faults.coef
     f_rows, f_wts, f_mode, f_x, f_out = faults.rows, faults.wts, faults.mode, faults.x, faults.out
-    f_step, f_dt = faults.step[0], faults.dt
+    f_step, f_dt, f_near = faults.step[0], faults.dt, faults.near
     n_f = f_law.shape[0]
     live = False  # the faults take part in this sample (faultkernels.begin)
     y_tail = np.zeros(n_w)
@@ -569,8 +569,8 @@ def run_harmonic(model, inp, head, banks, wheel, params, state, out, faults):
                 state[a, S_A_MODES] = _advance_modes(z, start[a], start[a + 1], f)
             if live:
                 fk.finish(
-                    f_f2w, f_ff, f_x0, f_step, f_law, f_pad, f_bal, f_state, f_coef, f_ring, f_acc,
-                    f_rows, f_wts, f_x, f_out, f_dt, h + k, k, i, ring, active,
+                    f_f2w, f_ff, f_near, f_x0, f_step, f_law, f_pad, f_bal, f_state, f_coef, f_ring,
+                    f_acc, f_rows, f_wts, f_x, f_out, f_dt, h + k, k, i, ring, active,
                 )  # fmt: skip
             slot += 1
             if slot == hist_n:
