@@ -64,12 +64,11 @@ def _parameters(fault, x_m: float) -> dict:
     return {"type": fault.type, **asdict(fault), "x_m": float(x_m)}
 
 
-def _laws(s, supports, dt):
-    """Per corrected support, rows (healthy, faulted or varied) of supports.support_law, arms
-    padded to one length."""
+def _laws(s, supports, factors, dt):
+    """Per corrected support, rows (healthy, faulted or varied: ``factors``, as
+    supportfaults.support_factors) of supports.support_law, arms padded to one length."""
     tr = s.track
     faults = {int(f.support): f for f in s.support_faults if not isinstance(f, StiffnessStep)}
-    factors = support_factors(s)
     rows = []
     for n in supports:
         f = faults.get(n)
@@ -132,14 +131,15 @@ class FaultSet:
 
     def __init__(self, scenario, fs_hz: float, n_lags: int, ring_len: int, use_cache: bool = True):
         s = scenario
-        self.faults, self.fs = s.support_faults, fs_hz  # the faults first, then varied supports
+        self.faults, self.fs = s.support_faults, fs_hz
         tr = s.track
         d = tr.spacing_m
-        self.supports = correction_supports(s)
+        self.supports = correction_supports(s)  # the faulted ones first, then stepped and varied
         self.x_m = np.array(self.supports, float) * d
         self.fault_x_m = positions(self.faults, d)  # where each fault's events are
         self.force_bound_n = DIVERGED_LOADS * sum(w.preload_n for w in s.wheelsets)
-        self.max_factor = max((max(f) for f in support_factors(s).values()), default=1.0)
+        factors = support_factors(s)
+        self.max_factor = max((max(f) for f in factors.values()), default=1.0)
         spec = trackside.SensorTableSpec(0.0, fs_hz, n_lags, FAULT_REACH_M)
         table, self.cache_info = trackside.sensor_table(tr, spec, use_cache=use_cache)
         rows, rel = table["rows"], table["rel"]
@@ -157,7 +157,7 @@ class FaultSet:
                 if 0 <= r < rel.size:
                     ff[a, g] = rows[r]
                     near[a, g] = bool(rows[r].any())
-        law, pad, bal, state = _laws(s, self.supports, 1.0 / fs_hz)
+        law, pad, bal, state = _laws(s, self.supports, factors, 1.0 / fs_hz)
         n_rows, n_w = rows.shape[0], len(s.wheelsets)
         # every support sits at bay phase 0, so all share one w2f and one f2w table (the
         # kernels read row 0 of their first axis)

@@ -1,5 +1,7 @@
 """Shared helpers of the time-domain tests."""
 
+import itertools
+
 import numpy as np
 
 import rollnoise_core as rc
@@ -38,3 +40,19 @@ def band_levels(c: Chunk, fs: float, prefix: str = W0, f_lo=50.0, f_hi=5000.0, n
         f, p = spectra.welch(x, fs, nperseg)
         out[ch] = spectra.band_levels(f, p, centres, quantity)
     return out
+
+
+def two_chunkings(a, b, n):
+    """Two like simulators over about ``n`` samples (a whole number of 1024): ``a`` in chunks
+    of 1024, ``b`` in uneven ones; both concatenated, and ``b``'s events."""
+    n -= n % 1024
+    ca = Chunk.concatenate([a.advance(1024).chunk for _ in range(n // 1024)])
+    cb, done, events = [], 0, []
+    for size in itertools.cycle((333, 4096, 1000, 7777)):
+        if done == n:
+            break
+        sp = b.advance(min(size, n - done))
+        cb.append(sp.chunk)
+        events += sp.events
+        done += sp.n_samples
+    return ca, Chunk.concatenate(cb), events

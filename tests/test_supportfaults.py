@@ -2,10 +2,9 @@
 support stiffness, the voided sleeper's one-sided contact, and slow wheels over faulted
 supports against an independent finite-element rail with the seat removed."""
 
-import itertools
-
 import numpy as np
 import pytest
+from td_helpers import two_chunkings
 from test_statics import _fe_line, _line
 
 import rollnoise_core as rc
@@ -157,17 +156,7 @@ def test_faults_give_one_event_per_wheelset_passage_and_do_not_depend_on_chunkin
     faults = tuple(VoidedSleeper(n, 1e-3) for n in (30, 31, 32))
     a, b = _coach(faults), _coach(faults)
     n = int((32 * a.scenario.track.spacing_m + 21.5 + 1.0 - a.x_start) / a.scenario.speed_mps * a.fs)
-    n -= n % 1024
-    ca = Chunk.concatenate([a.advance(1024).chunk for _ in range(n // 1024)])
-    cb, done, events = [], 0, []
-    for size in itertools.cycle((333, 4096, 1000, 7777)):
-        if done == n:
-            break
-        sp = b.advance(min(size, n - done))
-        cb.append(sp.chunk)
-        events += sp.events
-        done += sp.n_samples
-    cb = Chunk.concatenate(cb)
+    ca, cb, events = two_chunkings(a, b, n)
     np.testing.assert_array_equal(ca.data, cb.data)
     assert len(events) == 3 * 4
     d = a.scenario.track.spacing_m

@@ -2,15 +2,13 @@
 the rail receptance of varied tracks over 50 seeds (an independent finite-element rail), a slow
 wheel over varied supports against that rail, chunk invariance, and the one-line errors."""
 
-import itertools
-
 import numpy as np
 import pytest
+from td_helpers import two_chunkings
 from test_statics import _fe_line, _line
 
 import rollnoise_core as rc
 from rollnoise_core import decay, spectra
-from rollnoise_core.chunk import Chunk
 from rollnoise_core.scenario import Scenario
 from rollnoise_core.scenario_file import ScenarioFileError, parse
 from rollnoise_core.supportfaults import VoidedSleeper
@@ -105,17 +103,8 @@ def test_variability_does_not_depend_on_chunking():
     s = s.replace(support_variability=v, support_faults=(VoidedSleeper(30, 1e-3),))
     a, b = Simulator(s, seed=3), Simulator(s, seed=3)
     n = int((37 * s.track.spacing_m + 1.0 - a.x_start) / s.speed_mps * a.fs)
-    n -= n % 1024
-    ca = Chunk.concatenate([a.advance(1024).chunk for _ in range(n // 1024)])
-    cb, done, events = [], 0, []
-    for size in itertools.cycle((333, 4096, 1000, 7777)):
-        if done == n:
-            break
-        sp = b.advance(min(size, n - done))
-        cb.append(sp.chunk)
-        events += sp.events
-        done += sp.n_samples
-    np.testing.assert_array_equal(ca.data, Chunk.concatenate(cb).data)
+    ca, cb, events = two_chunkings(a, b, n)
+    np.testing.assert_array_equal(ca.data, cb.data)
     assert [(e.type, e.defect) for e in events] == [("voided_sleeper", 0)]
 
 
