@@ -10,4 +10,4 @@ sensors:
   - {name: before, x_m: 47.96}
   - {name: on_step, x_m: 52.32}
 support_faults:
-  - {type: stiffness_step, x_m: 50.0, factor: 2.0, length_m: 8.0}   # 3 diverges on these stiff pads (docs/engine.md §6)
+  - {type: stiffness_step, x_m: 50.0, factor: 2.0, length_m: 8.0}   # above about 2.7 the engine refuses these stiff pads (docs/engine.md §6)

@@ -48,6 +48,8 @@ engine: the streaming time-domain model
   greens       moving-point Green's function table of the track (the table engine's rail)
   railfit      the harmonic engine's rail: head table plus bay-harmonic pole filters, couplings
   railengines  the Simulator's two rail back-ends (table and harmonic) and their loops
+  faultengine  support faults, variability and stiffness steps as correction points (tables, laws)
+  supportloop  the support-correction loop's stability, checked before a run (Nyquist criterion)
   contactinput the roughness each contact rolls over: synthesis, cross-fades, trailing wheelsets
   seenwheels   which coupling groups of a train are stepped while the trackside sensors see them
   trackside    fixed trackside sensors: the rail's response at a fixed point to the moving forces

@@ -19,8 +19,8 @@ from dataclasses import asdict
 import numpy as np
 
 from . import faultkernels as fk
+from . import supportloop, trackside
 from . import supports as sp
-from . import trackside
 from .defects import GroundTruthEvent
 from .supportfaults import (
     FAULT_REACH_M,
@@ -158,6 +158,14 @@ class FaultSet:
                     ff[a, g] = rows[r]
                     near[a, g] = bool(rows[r].any())
         law, pad, bal, state = _laws(s, self.supports, factors, 1.0 / fs_hz)
+        self.unstable_poles = supportloop.unstable_poles(ff, law, pad, bal, 1.0 / fs_hz)
+        if self.unstable_poles:
+            raise ValueError(
+                f"support corrections: {n_f} corrected supports with stiffness factors up to "
+                f"{self.max_factor:.3g} make the engine's correction loop unstable on this track "
+                f"({self.unstable_poles} pole(s) outside the unit circle; docs/engine.md §6, "
+                "Stability); use smaller factors or fewer supports"
+            )
         n_rows, n_w = rows.shape[0], len(s.wheelsets)
         # every support sits at bay phase 0, so all share one w2f and one f2w table (the
         # kernels read row 0 of their first axis)

@@ -24,7 +24,8 @@ LAYERS = {
     "scenario "
     "freqdomain decay "
     "radiation section2d",
-    "engine": "greens railfit faultengine railengines contactinput seenwheels trackside outputstages span "
+    "engine": "greens railfit supportloop faultengine railengines contactinput seenwheels trackside "
+    "outputstages span "
     "timedomain "
     "warmup",
     "fed by chunks": "soundpower passby mictable microphone cnossos monitoring voids",

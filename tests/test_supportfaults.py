@@ -255,20 +255,23 @@ def test_a_stiffness_step_gives_one_event_per_wheelset_at_its_start():
 
 
 def test_a_diverging_correction_stops_the_run_with_one_line():
-    """Eight supports three times as stiff on the stiff-pad track diverge (docs/engine.md §6,
-    Stability): the run stops with a one-line error naming the support and the factor,
-    instead of writing non-finite samples; twice as stiff stays bounded over the same run."""
+    """The run-time guard behind the check before the run (test_supportloop.py), for the loop
+    with the wheels, which that check leaves out: correction forces above ten times the
+    train's weight, or not finite, stop the run with one line naming the sample and the
+    support; twice as stiff over eight supports stays bounded over a whole passage."""
     base = rc.case("stiff-300").replace(speed_mps=20.0)
-
-    def run(factor):
-        sim = Simulator(base.replace(support_faults=(StiffnessStep(20.0, factor, 4.0),)), seed=1)
-        n = int((24.0 - sim.x_start) / base.speed_mps * sim.fs)
-        return np.concatenate([sp.chunk["wheelset_0/contact_force"] for sp in sim.spans(n, 8192)])
-
-    with pytest.raises(
-        ValueError, match=r"^support corrections diverged at sample \d+ \(support 3\d\): 8 corrected"
-    ) as e:
-        run(3.0)
-    assert "\n" not in str(e.value) and "factors up to 3" in str(e.value)
-    force = run(2.0)
+    sim = Simulator(base.replace(support_faults=(StiffnessStep(20.0, 2.0, 4.0),)), seed=1)
+    n = int((24.0 - sim.x_start) / base.speed_mps * sim.fs)
+    force = np.concatenate([sp.chunk["wheelset_0/contact_force"] for sp in sim.spans(n, 8192)])
     assert np.isfinite(force).all() and force.max() < 2 * base.preload_n
+    faults = sim._rail.faults
+    bound = faults.force_bound_n
+    for bad in (1.01 * bound, np.nan):
+        faults.forces = np.zeros((2, len(faults), 10))
+        faults.forces[0, 3, 7] = bad
+        want = rf"^support corrections diverged at sample 107 \(support {faults.supports[3]}\): 8 corrected"
+        with pytest.raises(ValueError, match=want) as e:
+            faults.check(100)
+        assert "\n" not in str(e.value) and "factors up to 2" in str(e.value)
+    faults.forces[0, 3, 7] = 0.99 * bound
+    faults.check(100)
