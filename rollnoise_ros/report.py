@@ -80,8 +80,11 @@ def summarize(out: Path, sim: dict, spec: dict, rec: dict, wall_s: float, png, d
         "spectra_lost_chunks": spec.get("lost_chunks", 0),
         "spectra_lag_max_s": spec.get("lag_max_s"),
         "record_lost_messages": rec.get("lost_messages", 0),
+        "record_lost_per_topic": {n: v.get("lost", 0) for n, v in rec.get("topics", {}).items()},
         "record_resubscriptions": rec.get("resubscriptions", 0),
         "spectra_resubscriptions": spec.get("resubscriptions", 0),
+        "record_new_participants": rec.get("new_participants", 0),
+        "spectra_new_participants": spec.get("new_participants", 0),
         "bag_files": rec.get("files", 1),
         "record_lag_max_s": rec.get("lag_max_s"),
         "consumers_behind": sum(1 for n, lag in behind if n or lag > T.BEHIND_S),
@@ -136,7 +139,8 @@ def format_summary(s: dict, prog: str = "rollnoise up") -> str:
         f"message(s) (publisher sequence gaps), max lag {_fmt(s['record_lag_max_s'], '.2f')} s; spectra "
         f"lost {s['spectra_lost_chunks']} chunk(s), max lag {_fmt(s['spectra_lag_max_s'], '.2f')} s; "
         f"stalled feeds resubscribed: record {s['record_resubscriptions']}, "
-        f"spectra {s['spectra_resubscriptions']}",
+        f"spectra {s['spectra_resubscriptions']}; cut off and moved to a new participant: record "
+        f"{s['record_new_participants']}, spectra {s['spectra_new_participants']}",
         f"  bag             {s['bag']}: {s['bag_messages']} messages, {s['bag_bytes'] / 1e6:.2f} MB in "
         f"{s['bag_files']} file(s)",
     ]

@@ -60,6 +60,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from rollnoise_core import fileio
+from rollnoise_ros import reception
 from rollnoise_ros import topics as T
 from rollnoise_ros.params import Param, ParamError, check_value, format_params
 from rollnoise_ros.report import write_json
@@ -102,11 +103,16 @@ class RollnoiseNode(Node):
         super().__init__(node_name or self.NODE_NAME, **node_kwargs)
         self.done = False
         self.exit_code = 0
+        self.receivers: list = []  # (context, node, executor) of new participants (reception.py)
+        self.closers: list = []  # called at the end of the run, before the node is destroyed
         try:
             self.p = declare(self, self.PARAMS)
             if self.p.get("summary_json", "") not in ("", "-"):
                 self.check_output("summary_json", self.p["summary_json"])
-            self.diag_pub = self.create_publisher(DiagnosticArray, T.DIAGNOSTICS_TOPIC, T.qos("diagnostics"))
+            # the node's own, and one per new reception participant (reception.py)
+            self.diag_pubs = [
+                self.create_publisher(DiagnosticArray, T.DIAGNOSTICS_TOPIC, T.qos("diagnostics"))
+            ]
             self.setup()
             self.create_timer(DIAGNOSTICS_PERIOD_S, self.publish_diagnostics)
         except Exception:
@@ -167,7 +173,8 @@ class RollnoiseNode(Node):
             st.hardware_id = self.get_fully_qualified_name()
             st.values = [KeyValue(key=k, value=_diag_value(v)) for k, v in s.values.items()]
             arr.status.append(st)
-        self.diag_pub.publish(arr)
+        for pub in self.diag_pubs:
+            pub.publish(arr)
 
 
 def _diag_value(v) -> str:
@@ -312,7 +319,7 @@ def parse_ros_args(args: list[str]) -> list[str]:
             os.close(saved)
 
 
-def drain(executor, node, idle_s: float = DRAIN_IDLE_S, limit_s: float = DRAIN_LIMIT_S) -> int:
+def drain(executors, node, idle_s: float = DRAIN_IDLE_S, limit_s: float = DRAIN_LIMIT_S) -> int:
     """Spin until ``node.received`` stops growing for ``idle_s`` (at most ``limit_s``, or
     until the node sets ``done``: a node that sees a message received after the stop
     request knows it has taken everything that arrived before).
@@ -324,7 +331,7 @@ def drain(executor, node, idle_s: float = DRAIN_IDLE_S, limit_s: float = DRAIN_L
     last_change = time.monotonic()
     last = node.received
     while time.monotonic() < t_end and not node.done:
-        executor.spin_once(timeout_sec=0.02)
+        reception.spin(executors, 0.02)
         now = time.monotonic()
         if node.received != last:
             last, last_change = node.received, now
@@ -414,11 +421,15 @@ def run(node_class: type[RollnoiseNode], argv=None) -> int:
             on_signal(stop[0], None)
         executor = node.make_executor() or SingleThreadedExecutor()
         executor.add_node(node)
+
+        def executors():
+            return [executor, *(r[2] for r in node.receivers)]
+
         try:
             while rclpy.ok() and not node.done and not stop:
-                executor.spin_once(timeout_sec=0.1)
+                reception.spin(executors(), 0.1)
             if stop and rclpy.ok() and node.received is not None:
-                drain(executor, node)
+                drain(executors(), node)
         except (KeyboardInterrupt, ExternalShutdownException):
             pass
         except (BagError, UsageError) as exc:
@@ -432,5 +443,8 @@ def run(node_class: type[RollnoiseNode], argv=None) -> int:
         for s, h in old.items():
             signal.signal(s, h)
         if node is not None:
+            for close in node.closers:
+                close()
+            reception.close(node.receivers)
             node.destroy_node()
         rclpy.try_shutdown()

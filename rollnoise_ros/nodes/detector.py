@@ -192,7 +192,7 @@ class DetectorNode(RollnoiseNode):
         for name in self.names:
             self.watchdog.subscribe(
                 name,
-                lambda n=name: self.create_subscription(
+                lambda node, n=name: node.create_subscription(
                     VibrationChunk, n, self._on_chunk_for(n), self._chunk_qos
                 ),
             )

@@ -98,10 +98,11 @@ class FoxgloveBridge(RollnoiseNode):
         return name.startswith(self._prefix + "/") or name in T.TF_TOPICS
 
     def _discover(self) -> None:
-        for name, types in self.get_topic_names_and_types():
+        graph = self.watchdog.receiver.node  # the participant that receives (reception.py)
+        for name, types in graph.get_topic_names_and_types():
             if name in self._channels or name in self._skipped or not self._wanted(name):
                 continue
-            pubs = self.get_publishers_info_by_topic(name)
+            pubs = graph.get_publishers_info_by_topic(name)
             if len(types) != 1 or not pubs:
                 continue
             try:
@@ -119,7 +120,7 @@ class FoxgloveBridge(RollnoiseNode):
             self.get_logger().info(f"serving {name} [{types[0]}]")
 
     def _factory(self, cls, name: str, qos):
-        return lambda: self.create_subscription(cls, name, self._forward(name), qos, raw=True)
+        return lambda node: node.create_subscription(cls, name, self._forward(name), qos, raw=True)
 
     def _forward(self, topic: str):
         channel, intake = self._channels[topic], self.intake
@@ -153,7 +154,7 @@ class FoxgloveBridge(RollnoiseNode):
         self.server.stop()
         self.write_summary(
             {"topics": sorted(self._channels), "messages_served": self.sent, "port": self.server.port,
-             "resubscriptions": self.watchdog.resubscriptions, **self.intake.summary()}
+             **self.watchdog.summary(), **self.intake.summary()}
         )  # fmt: skip
         self.say(f"served {self.sent} messages on {len(self._channels)} topic(s)")
 

@@ -209,16 +209,17 @@ class Recorder(RollnoiseNode):
     def _discover(self):
         if self.done:
             return
-        for name, types in self.get_topic_names_and_types():
+        graph = self.watchdog.receiver.node  # the participant that receives (reception.py)
+        for name, types in graph.get_topic_names_and_types():
             if name in self._subs:
-                self.intake.publishers(name, self.count_publishers(name))
+                self.intake.publishers(name, graph.count_publishers(name))
                 continue
             if not self._wanted(name):
                 continue
             if len(types) != 1:
                 self._skip_once(name, f"it has {len(types)} types {types}")
                 continue
-            pubs = self.get_publishers_info_by_topic(name)
+            pubs = graph.get_publishers_info_by_topic(name)
             if not pubs:
                 continue  # only subscribers so far; re-check later
             msg_type = types[0]
@@ -236,7 +237,7 @@ class Recorder(RollnoiseNode):
             qos = T.subscription_qos(pubs, self.p["queue_depth"], self.p["history"] == "keep_all")
             self._subs[name] = self.watchdog.subscribe(
                 name,
-                lambda c=cls, n=name, q=qos: self.create_subscription(
+                lambda node, c=cls, n=name, q=qos: node.create_subscription(
                     c, n, self._callback_for(n), q, raw=True
                 ),
             )
@@ -343,7 +344,7 @@ class Recorder(RollnoiseNode):
             + (f"; {lost} message(s) lost (publisher sequence gaps)" if lost else "")
             + f"; max lag {self.intake.lag_max_s:.3f} s"
         )
-        resub = {"resubscriptions": self.watchdog.resubscriptions, "files": len(self.writer.files)}
+        resub = {**self.watchdog.summary(), "files": len(self.writer.files)}
         self.write_summary(
             {"bag": self.output, "messages": info["message_count"], **self.intake.summary(), **resub}
         )

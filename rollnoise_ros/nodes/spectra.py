@@ -157,7 +157,9 @@ class SpectraNode(RollnoiseNode):
         for name in p["channels"]:
             self.watchdog.subscribe(
                 name,
-                lambda n=name: self.create_subscription(VibrationChunk, n, self._on_chunk_for(n), chunk_qos),
+                lambda node, n=name: node.create_subscription(
+                    VibrationChunk, n, self._on_chunk_for(n), chunk_qos
+                ),
             )
         self.create_subscription(ScenarioMsg, T.SCENARIO_TOPIC, self._on_scenario, T.qos("scenario"))
         self.create_timer(p["publish_period"], self._publish)
@@ -290,7 +292,7 @@ class SpectraNode(RollnoiseNode):
                     "chunks_received": self.received,
                     "gaps": self.book.gaps,
                     "lost_chunks": self.lost_chunks,
-                    "resubscriptions": self.watchdog.resubscriptions,
+                    **self.watchdog.summary(),
                     "lag_max_s": self.intake.lag_max_s,
                     "gap_log": [{"channel": c, "expected": e, "got": g} for c, e, g in self.gap_log],
                     "scenario": scen.name if scen else None,

@@ -50,6 +50,21 @@ class FakeNode:
         return L()
 
 
+class FakeReceiver:
+    """reception.Receiver without DDS: never cut off unless told."""
+
+    def __init__(self, node):
+        self.node, self.renewals, self.injected = node, 0, False
+        self.reasons = []
+
+    def cut_off(self, now, first_data):
+        return self.reasons.pop(0) if self.reasons else None
+
+
+def watchdog(node, **kw):
+    return W.FeedWatchdog(node, receiver=FakeReceiver(node), **kw)
+
+
 def advert(counts: dict, remaining=100):
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 
@@ -72,8 +87,8 @@ def clock(monkeypatch):
 
 def test_a_stalled_feed_is_resubscribed_and_reported(clock):
     node, stalls = FakeNode(), []
-    w = W.FeedWatchdog(node, on_stall=lambda: stalls.append(1))
-    first = w.subscribe("wheelset_0/contact_force", lambda: node.create_subscription(None, "cf"))
+    w = watchdog(node, on_stall=lambda: stalls.append(1))
+    first = w.subscribe("wheelset_0/contact_force", lambda n: node.create_subscription(None, "cf"))
     topic = "/rollnoise/wheelset_0/contact_force"
     for k in range(25):  # flowing: a message every 40 ms, adverts every second
         clock[0] += 0.04
@@ -101,8 +116,8 @@ def test_a_subscription_still_matching_is_left_alone(clock):
     can take longer than STALL_S): no second repair for MATCH_WAIT_S, then one if it still has
     not matched."""
     node = FakeNode()
-    w = W.FeedWatchdog(node)
-    w.subscribe("a", lambda: node.create_subscription(None, "a"))
+    w = watchdog(node)
+    w.subscribe("a", lambda n: node.create_subscription(None, "a"))
     w.arrived("a")
     node.matched = 0
     t0 = clock[0]
@@ -120,9 +135,9 @@ def test_a_subscription_still_matching_is_left_alone(clock):
 
 def test_no_stall_after_the_end_or_for_a_late_joiner(clock):
     node = FakeNode()
-    w = W.FeedWatchdog(node)
-    w.subscribe("a", lambda: node.create_subscription(None, "a"))
-    w.subscribe("b", lambda: node.create_subscription(None, "b"))
+    w = watchdog(node)
+    w.subscribe("a", lambda n: node.create_subscription(None, "a"))
+    w.subscribe("b", lambda n: node.create_subscription(None, "b"))
     for _ in range(10):
         w.arrived("a")
     for _ in range(5):  # a got all 10; b joined after the 7 messages it will never see
@@ -136,8 +151,8 @@ def test_a_consumer_that_was_stopped_itself_gets_a_grace_period(clock):
     """Its timer runs 3.5 s late (SIGSTOP): the backlog in its queue arrives after the timer,
     so the first check after the stop must not throw it away."""
     node = FakeNode()
-    w = W.FeedWatchdog(node)
-    w.subscribe("a", lambda: node.create_subscription(None, "a"))
+    w = watchdog(node)
+    w.subscribe("a", lambda n: node.create_subscription(None, "a"))
     w.arrived("a")
     w._on_diagnostics(advert({"/rollnoise/a": 1}))
     clock[0] += 3.5
@@ -152,7 +167,7 @@ def test_a_blind_consumer_is_reported_when_more_was_announced(clock):
     after an advert of the stream's end (0 to come), silence is not an error."""
     for remaining, expect in ((100, 1), (None, 1), (0, 0)):
         node = FakeNode()
-        w = W.FeedWatchdog(node)
+        w = watchdog(node)
         w.subscribe("a", lambda n=node: n.create_subscription(None, "a"))
         w.arrived("a")
         w._on_diagnostics(advert({"/rollnoise/a": 1}, remaining))
@@ -169,8 +184,8 @@ def test_silence_after_the_publisher_left_is_not_blindness(clock):
     """The publisher exited before an advert of the stream's end could arrive: its last advert
     announced more, but no subscription has a publisher any longer, so silence is no error."""
     node = FakeNode()
-    w = W.FeedWatchdog(node)
-    w.subscribe("a", lambda: node.create_subscription(None, "a"))
+    w = watchdog(node)
+    w.subscribe("a", lambda n: node.create_subscription(None, "a"))
     w.arrived("a")
     w._on_diagnostics(advert({"/rollnoise/a": 1}, 100))
     node.matched = 0
@@ -182,10 +197,88 @@ def test_silence_after_the_publisher_left_is_not_blindness(clock):
 
 def test_a_silent_diagnostics_subscription_is_recreated(clock):
     node = FakeNode()
-    W.FeedWatchdog(node).check()
+    watchdog(node).check()
     n = len(node.subs)
     clock[0] += W.DIAG_SILENT_S + 0.1
-    w = W.FeedWatchdog(node)
+    w = watchdog(node)
     clock[0] += W.DIAG_SILENT_S + 0.1
     w.check()
     assert len(node.subs) == n + 2 and len(node.destroyed) == 1
+
+
+def test_a_replaced_port_mapping_is_found_and_a_port_whose_owner_left_is_not(tmp_path):
+    """reception.replaced_ports reads a memory map: a port mapped deleted whose path names
+    another file now is replaced (Fast DDS made a new segment under the same name); one whose
+    path is gone (its owner exited) is not, nor one still mapped whole."""
+    from rollnoise_ros import reception
+
+    prefix = str(tmp_path / "fastrtps_port")
+    replaced, gone, whole = (tmp_path / f"fastrtps_port{n}" for n in (7411, 7413, 7415))
+    for f in (replaced, whole):
+        f.write_bytes(b"x")
+    old_inode = replaced.stat().st_ino + 1  # the inode the mapping holds, no longer the path's
+
+    def line(inode, path, deleted):
+        return f"7f00-7f10 rw-s 00000000 00:1a {inode}                   {path}" + (
+            " (deleted)" if deleted else ""
+        )
+
+    text = "\n".join(
+        [
+            line(old_inode, replaced, True),
+            line(123, gone, True),
+            line(whole.stat().st_ino, whole, False),
+            line(old_inode, replaced, True),  # a second mapping of the same file
+            "7f20-7f30 r-xp 00000000 08:01 42 /usr/lib/libc.so.6",
+        ]
+    )
+    assert reception.replaced_ports(text, prefix) == [str(replaced)]
+
+
+def test_a_cut_off_consumer_moves_its_subscriptions_to_a_new_participant(clock):
+    """When the receiver finds the process cut off, and once nothing has arrived for QUIET_S
+    (the queues' backlog taken first), every watched subscription and the /diagnostics one
+    are destroyed on the old node and made on the new one, the feeds are reported at ERROR
+    naming the cause, and the new participant is counted."""
+    node, new = FakeNode(), FakeNode()
+    w = watchdog(node)
+    subs = [w.subscribe(t, lambda n, t=t: n.create_subscription(None, t)) for t in ("a", "b")]
+    w.receiver.reasons = ["its shared-memory port /dev/shm/fastrtps_port7411 was replaced by another process"]
+
+    def renew():
+        w.receiver.renewals += 1
+        w.receiver.node = new
+        new.get_name = lambda: "record_rx1"
+        return new
+
+    w.receiver.renew = renew
+    clock[0] += 0.3
+    w.arrived("a")  # what waited in the queues still arriving: not moved yet
+    w.check()
+    assert node.destroyed == [] and new.subs == []
+    clock[0] += W.QUIET_S
+    w.check()
+    assert all(s in node.destroyed for s in subs) and len(node.destroyed) == 3  # a, b, /diagnostics
+    assert new.subs[-3:-1] == ["a", "b"] and new.subs[-1] == "/diagnostics"
+    st = w.status()
+    assert (
+        st.level == "error" and "cut off: its shared-memory port" in st.message and "record_rx1" in st.message
+    )
+    assert st.values["new_participants"] == 1
+    clock[0] += 0.3
+    w.check()  # nothing more to move
+    assert len(new.subs) == 3
+
+
+def test_the_ports_a_process_listens_on_are_those_whose_lock_it_holds(tmp_path):
+    """reception.own_ports: a port whose ``_el`` lock file the process has open is its own;
+    one it only maps (to write to) is not."""
+    from rollnoise_ros import reception
+
+    fds = tmp_path / "fd"
+    fds.mkdir()
+    prefix = str(tmp_path / "fastrtps_port")
+    (fds / "3").symlink_to(prefix + "7411_el")
+    (fds / "4").symlink_to(prefix + "7413")
+    (fds / "5").symlink_to("/usr/lib/libc.so.6")
+    assert reception.own_ports(str(fds), prefix) == {prefix + "7411"}
