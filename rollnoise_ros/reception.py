@@ -15,8 +15,8 @@ can be replaced as well). A port whose owner exited is deleted but not replaced.
 with Fast DDS's default 1 s health check, whatever a profile file sets.
 
 **The remedy** (:class:`Receiver`): the watched subscriptions live on a reception node, first
-the consumer's own. Once the first message has arrived, a standby participant is made (a new
-rclpy context and node, with ports of its own), so that the others have discovered it long
+the consumer's own. With it a standby participant is made (a new rclpy context and node, with
+ports and a ``/diagnostics`` publisher of its own), so that the others have discovered it long
 before it is needed. When a port the reception participant listens on has been replaced, and
 once nothing has arrived for QUIET_S (what waits in the old subscriptions' queues, received
 before the stop, is taken first: watchdog.py), the standby becomes the reception node: the
@@ -107,10 +107,10 @@ def _participant(name: str, namespace: str):
 
 class Receiver:
     """The reception node of a consumer ``node`` (module docstring). A standby participant is
-    made when the first message has arrived, so that it is discovered long before it is
-    needed: subscriptions made on an already discovered participant match at once, where a
-    participant made after the cut-off took seconds to be discovered (measured: up to 4 s,
-    sometimes longer than the rest of the stream)."""
+    made with it, so that it is discovered long before it is needed: subscriptions made on an
+    already discovered participant match at once, where a participant made after the cut-off
+    took seconds to be discovered (measured: up to 4 s, sometimes longer than the rest of the
+    stream)."""
 
     def __init__(self, node):
         self.owner = node
@@ -124,6 +124,7 @@ class Receiver:
         self._fault_s = float(fault) if fault else None
         self.injected = False
         node.closers.append(self.close)
+        self._make_standby()
 
     def _make_standby(self) -> None:
         before = own_ports()
@@ -139,12 +140,12 @@ class Receiver:
         """Why this consumer is cut off, once per replaced port (None: it is not, as far as
         can be seen); reads the memory map at most every CHECK_S. A replaced port of the
         standby participant gets a new standby."""
-        if self.renewals >= MAX_RENEWALS or now < self._next_check or first_data is None:
+        if self.renewals >= MAX_RENEWALS or now < self._next_check:
             return None
         self._next_check = now + CHECK_S
         if self._standby is None:
             self._make_standby()
-        if self._fault_s is not None and now - first_data >= self._fault_s:
+        if self._fault_s is not None and first_data is not None and now - first_data >= self._fault_s:
             self._fault_s = None
             self.injected = True  # the watchdog makes the consumer deaf, as a cut-off does
             return "a replaced shared-memory port (fault injected by " + FAULT_ENV + ")"
