@@ -122,6 +122,7 @@ class Intake:
         self.lag_max_s = 0.0  # over the whole run
         self._lag_window_s = 0.0
         self._lost_reported = 0
+        self._recent: list[tuple[float, int]] = []  # (when reported, how many) of the held losses
 
     def publishers(self, topic: str, count: int) -> None:
         """Tell how many publishers ``topic`` has (sequence gaps count only with one)."""
@@ -155,12 +156,18 @@ class Intake:
     def lost(self) -> int:
         return sum(t.lost for t in self.topics.values())
 
-    def window(self) -> tuple[int, float]:
-        """(messages lost, max lag [s]) since the last call."""
+    def window(self, hold_s: float = 0.0, now: float | None = None) -> tuple[int, float]:
+        """(messages lost, max lag [s]) since the last call; with ``hold_s``, the losses reported
+        within the last ``hold_s`` [s] (monotonic clock) count too, so that a report of a loss
+        outlives a diagnostics message or two that does not get through."""
+        now = time.monotonic() if now is None else now
         lost, lag = self.lost - self._lost_reported, self._lag_window_s
         self._lost_reported += lost
         self._lag_window_s = 0.0
-        return lost, lag
+        if lost:
+            self._recent.append((now, lost))
+        self._recent = [(t, n) for t, n in self._recent if now - t < hold_s]
+        return (sum(n for _, n in self._recent) if hold_s else lost), lag
 
     def summary(self) -> dict:
         return {

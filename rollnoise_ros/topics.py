@@ -214,6 +214,7 @@ DIAGNOSTICS_DEPTH = 10
 #: A consumer whose callbacks run this long after the messages were received is
 #: "behind" (diagnostics WARN).
 BEHIND_S = 1.0
+LOSS_HOLD_S = 5.0  # a consumer reports a loss on /diagnostics this long [s]
 
 #: name -> (reliability, durability, history, depth).
 QOS = {

@@ -86,3 +86,18 @@ def test_stream_stats_window_is_the_rate_since_the_last_call():
         st.published(0.02)  # 1 s of samples, all late
     assert st.window(now=100.5) == (pytest.approx(2.0), 25)
     assert st.window(now=101.5) == (0.0, 0)
+
+
+def test_a_loss_is_reported_for_the_hold_time_then_no_more():
+    """Intake.window(hold_s): the losses reported within the last hold_s count in every
+    report, and drop out once they are older (a WARN outlives a lost diagnostics message)."""
+    k = Intake()
+    k.add("/a", 1, 0, 0)
+    k.add("/a", 5, 0, 0)  # 3 lost
+    assert k.window(5.0, now=100.0)[0] == 3
+    k.add("/a", 8, 0, 0)  # 2 more
+    assert k.window(5.0, now=102.0)[0] == 5
+    assert k.window(5.0, now=104.9)[0] == 5
+    assert k.window(5.0, now=105.5)[0] == 2  # the first loss is older than 5 s
+    assert k.window(5.0, now=107.5)[0] == 0
+    assert k.lost == 5

@@ -48,7 +48,7 @@ from rollnoise_ros.bag import DEFAULT_CHUNK_SIZE, BagWriter, message_definition,
 from rollnoise_ros.nodes.base import RollnoiseNode, Status, import_message_class, run  # noqa: E402
 from rollnoise_ros.params import Param  # noqa: E402
 from rollnoise_ros.stats import Intake  # noqa: E402
-from rollnoise_ros.topics import BEHIND_S, CONSUMER_DEPTH  # noqa: E402
+from rollnoise_ros.topics import BEHIND_S, CONSUMER_DEPTH, LOSS_HOLD_S  # noqa: E402
 from rollnoise_ros.watchdog import FeedWatchdog  # noqa: E402
 
 
@@ -302,9 +302,12 @@ class Recorder(RollnoiseNode):
                 self._last_flush_count = n
 
     def diagnostics(self) -> list[Status]:
-        lost, lag = self.intake.window()
+        lost, lag = self.intake.window(LOSS_HOLD_S)
         if lost:
-            level, message = "warn", f"{lost} message(s) lost in the last second (publisher sequence gaps)"
+            level, message = (
+                "warn",
+                f"{lost} message(s) lost in the last {LOSS_HOLD_S:g} s (publisher sequence gaps)",
+            )
         elif lag > BEHIND_S:
             level, message = "warn", f"behind: callbacks {lag:.1f} s after the reception"
         else:
