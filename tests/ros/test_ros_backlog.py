@@ -44,7 +44,7 @@ def test_stopped_consumers_report_what_they_lost(tmp_path, procs):
             for st in arr.status:
                 heard.add(st.name.split(":")[0])
                 if st.level == DiagnosticStatus.WARN:
-                    warns.setdefault(st.name, st.message)
+                    warns.setdefault(st.name, set()).add(st.message)  # "behind" may come first
                 elif st.level == DiagnosticStatus.ERROR:
                     errors.setdefault(st.name, st.message)
                     errors_at.setdefault(st.name, time.monotonic())
@@ -80,7 +80,8 @@ def test_stopped_consumers_report_what_they_lost(tmp_path, procs):
     else:  # the recorder counted exactly what is missing from its bag, from the sequence numbers
         lost = s["record_lost_per_topic"]
         assert all(lost.get(name, 0) == published - n for name, n in in_bag.items()), (lost, in_bag)
-        assert "message(s) lost in the last 5 s (publisher sequence gaps)" in warns["record: bag"]
+        said = "message(s) lost in the last 5 s (publisher sequence gaps)"
+        assert any(said in m for m in warns.get("record: bag", ())), warns
         assert f"record lost {s['record_lost_messages']} message(s)" in text
     msgs = H.bag_chunks(out)
     for c in T.channels(1):  # the recording went on after the stop, to the last chunk
