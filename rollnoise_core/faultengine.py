@@ -164,7 +164,7 @@ class FaultSet:
                 f"support corrections: {n_f} corrected supports with stiffness factors up to "
                 f"{self.max_factor:.3g} make the engine's correction loop unstable on this track "
                 f"({self.unstable_poles} pole(s) outside the unit circle; docs/engine.md §6, "
-                "Stability); use smaller factors or fewer supports"
+                "Stability); use smaller factors, or a higher fs_hz (51200 Hz raises the limit)"
             )
         n_rows, n_w = rows.shape[0], len(s.wheelsets)
         # every support sits at bay phase 0, so all share one w2f and one f2w table (the
