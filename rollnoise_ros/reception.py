@@ -143,8 +143,6 @@ class Receiver:
         if self.renewals >= MAX_RENEWALS or now < self._next_check:
             return None
         self._next_check = now + CHECK_S
-        if self._standby is None:
-            self._make_standby()
         if self._fault_s is not None and first_data is not None and now - first_data >= self._fault_s:
             self._fault_s = None
             self.injected = True  # the watchdog makes the consumer deaf, as a cut-off does
@@ -165,9 +163,7 @@ class Receiver:
     def renew(self):
         """The standby becomes the reception node (module docstring), a new standby is made;
         returns the reception node."""
-        if self._standby is None:
-            self._make_standby()
-        (entry, pub, ports), self._standby = self._standby, None
+        (entry, pub, ports), self._standby = self._standby, None  # made with the receiver
         self.renewals += 1
         self.owner.receivers.append(entry)
         node = entry[1]

@@ -97,7 +97,6 @@ class FeedWatchdog:
         self._diag_heard = self._last_check = time.monotonic()
         self._advert_heard: float | None = None  # last advert (the publisher's counts)
         self._more_to_come = False  # the last advert announced chunks still to come
-        self._had_data = False
         self._subscribe_diagnostics()
         node.create_timer(CHECK_PERIOD_S, self.check)
 
@@ -125,8 +124,17 @@ class FeedWatchdog:
         entry[3] = self.receiver.node
         entry[1], entry[2] = entry[0](entry[3]), now
 
+    def _renew_all(self, now: float) -> None:
+        """Recreate every watched subscription and the /diagnostics one on the current
+        reception node, each with a new grace period."""
+        for name, entry in self._subs.items():
+            self._renew(entry, now)
+            self._news(name)
+        self._subscribe_diagnostics()
+        self._diag_heard = now
+        self.resubscriptions += len(self._subs)
+
     def arrived(self, topic: str) -> None:
-        self._had_data = True
         if self._first_data is None:
             self._first_data = time.monotonic()
         name = self._name(topic)
@@ -192,7 +200,7 @@ class FeedWatchdog:
 
     def _blind(self, now: float) -> bool:
         """The blind rule (module docstring); True when it acted."""
-        if not (self._had_data and self._subs):
+        if self._first_data is None or not self._subs:
             return False
         if self._advert_heard is None or not self._more_to_come:
             return False
@@ -206,12 +214,8 @@ class FeedWatchdog:
             "of the publisher's counts, although its last advert announced more; every subscription "
             "recreated"
         )
-        for name, entry in self._subs.items():
-            self._renew(entry, now)
-            self._news(name)
-        self._subscribe_diagnostics()
-        self._diag_heard = self._advert_heard = now
-        self.resubscriptions += len(self._subs)
+        self._renew_all(now)
+        self._advert_heard = now
         self._report(text, now)
         return True
 
@@ -220,12 +224,7 @@ class FeedWatchdog:
         a node on a new participant; the consumer's gap counts count what was missed."""
         quiet = now - max(self._last.values(), default=now)  # since the last message
         node = self.receiver.renew()
-        for name, entry in self._subs.items():
-            self._renew(entry, now)
-            self._news(name)
-        self._subscribe_diagnostics()
-        self._diag_heard = now
-        self.resubscriptions += len(self._subs)
+        self._renew_all(now)
         text = (
             f"cut off: {why}; nothing arrived for {quiet:.2f} s; {len(self._subs)} subscription(s) "
             f"moved to a new participant ({node.get_name()}); what was missed is counted when data arrive"
