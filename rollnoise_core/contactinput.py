@@ -6,7 +6,8 @@ v dt) as a Gaussian process whose PSD is the scenario's roughness PSD times the 
 |H|^2 times an anti-alias taper (1 up to 0.40 fs, cos^2 to 0 at fs/2). A speed or preload change
 cross-fades to a new stream over ``crossfade`` samples (sin/cos, equal power); a level change
 ramps the gain linearly. A trailing wheelset reads the same rail profile at its own position,
-delayed by offset / (v dt) and interpolated with a Kaiser-windowed sinc. With a wheel
+delayed by offset / (v dt) and interpolated with a Kaiser-windowed sinc; the profile starts
+behind the rearmost wheelset, so every wheelset rolls over roughness from sample 0. With a wheel
 roughness (Scenario.wheel_roughness) the rail stream carries the rail's alone and every
 wheelset rolls its own wheel roughness, a stream of its own seed (:meth:`RoughnessInput.wheels`;
 random, not periodic with the circumference); the level changes act on the rail's. Units: m.
@@ -43,9 +44,22 @@ class RoughnessInput:
         self._wheel_fade = None  # (old wheel streams, samples done, samples total)
         self._gain = 1.0  # roughness gain relative to the stream design
         self._gain_ramp = None  # (start gain, end gain, samples done, total)
-        self._profile = np.zeros(0)  # rail profile of the leading wheelset, for trailing ones
-        self._profile_start = 0  # engine index of _profile[0]
+        # rail profile of the leading wheelset, for trailing ones; it starts behind the rearmost
+        # wheelset, so that every wheelset rolls over roughness from sample 0 (:meth:`_behind`)
+        self._profile = self._behind(scenario)
+        self._profile_start = -self._profile.size  # engine index of _profile[0]
         self._weights: dict[float, np.ndarray] = {}  # interpolation weights by delay fraction
+
+    def _behind(self, s: Scenario) -> np.ndarray:
+        """The rail behind the leading wheelset's start, as far as the rearmost wheelset and the
+        interpolation reach: the stream's first samples, which the leading wheelset has passed
+        before sample 0 (so it reads the stream from there on). Without it a trailing wheelset
+        rolled over a smooth rail for offset / v, then over a step onto the rough one (3.8 s for
+        the rear of an eight-car train at 200 km/h)."""
+        offset = max(w.offset_m for w in s.wheelsets)
+        if offset == 0.0 or s.kinematics != "moving":
+            return np.zeros(0, np.float32)
+        return self._stream.next(int(np.ceil(offset * self.fs / s.speed_mps)) + 2 * INTERP_HALF + 8)
 
     def _new_stream(self, s: Scenario, part: str | None = None, key: tuple = (0,)) -> RoughnessStream:
         v = s.speed_mps

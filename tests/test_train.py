@@ -92,6 +92,26 @@ def test_train_output_does_not_depend_on_chunk_sizes(speed_kmh):
     assert np.array_equal(run([12000]), ref)
 
 
+def test_every_wheelset_rolls_the_leading_ones_rail_from_sample_0():
+    """A coach at 120 km/h and 12.8 kHz (delays of 960, 7296 and 8256 samples): each trailing
+    wheelset's roughness is the leading one's, delayed, wherever both are past the ramp, and
+    before the leading one's profile reaches it, it rolls the rail behind the leading
+    wheelset's start, as rough as the rest (it used to roll a smooth rail for offset / v,
+    then a step onto the rough one)."""
+    s = rc.case("stiff-300")
+    s = s.replace(speed_mps=120 / 3.6, train=train.preset("coach", wheel=s.wheel, preload_n=s.preload_n))
+    sim = Simulator(s, fs_hz=12800.0, seed=3, coupling=False)
+    chunk = sim.advance(16000).chunk
+    r = np.array([chunk[f"wheelset_{k}/roughness"] for k in range(4)])
+    ramp = sim.ramp_n  # every wheelset ramps in from sample 0
+    for k, delay in ((1, 960), (2, 7296), (3, 8256)):
+        np.testing.assert_allclose(
+            r[k, ramp + delay :], r[0, ramp : r.shape[1] - delay], rtol=1e-9, atol=1e-18
+        )
+        ratio = np.sqrt(np.mean(r[k, :delay] ** 2) / np.mean(r[0, :delay] ** 2))
+        assert 0.5 < ratio < 2.0, (k, ratio)
+
+
 SMALL = {"fs_hz": 12800.0, "f_max_hz": 5000.0, "ir_length_s": 0.02}  # fast tables
 
 
