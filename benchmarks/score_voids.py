@@ -35,7 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
-from rollnoise_core import monitoring, scenario_file
+from rollnoise_core import monitoring, scenario_file, scoring
 from rollnoise_core.supportfaults import VoidedSleeper
 from rollnoise_core.timedomain import Simulator
 from rollnoise_core.variability import SupportVariability
@@ -77,8 +77,8 @@ def run_case(args: tuple) -> dict:
     voids = [f.support for f in s.support_faults]
     dets = [d.to_dict() for d in found]
     errors = [min(abs(d["support"] - v) for v in voids) for d in dets] if voids else []
-    detected = [any(abs(d["support"] - v) <= monitoring.VOID_MATCH_SUPPORTS for d in dets) for v in voids]
-    false = sum(all(abs(d["support"] - v) > monitoring.VOID_MATCH_SUPPORTS for v in voids) for d in dets)
+    detected = [any(abs(d["support"] - v) <= scoring.VOID_MATCH_SUPPORTS for d in dets) for v in voids]
+    false = sum(all(abs(d["support"] - v) > scoring.VOID_MATCH_SUPPORTS for v in voids) for d in dets)
     return {
         "case": case, "speed_kmh": speed_kmh, "seed": seed, "simulated_s": n / sim.fs,
         "detections": len(dets), "voids": len(voids), "detected": int(sum(detected)),

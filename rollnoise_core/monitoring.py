@@ -32,7 +32,6 @@ same samples in other chunks gives the same detections (tested).
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import asdict, dataclass
 
@@ -43,15 +42,13 @@ import scipy.signal
 from . import contact, freqdomain, validate
 
 DETECTION_TYPES = ("wheel_flat", "corrugation", "voided_sleeper")
-#: A wheel-flat detection matches a flat impact of the ground truth within this time [s]: with
-#: loss of contact the largest force comes 1-2 ms after the event (docs/defects.md §4).
-MATCH_S = 0.005
 #: Impact impedance [N s/m] of the ballistic flat relation: peak dynamic force per landing
 #: velocity, calibrated on the model (stiff-300 track, 600 kg wheel at 65 kN, 40 mm new flat at
 #: 160 km/h: 0.124 MN s/m; docs/defects.md §5.1) [estimate].
 IMPACT_IMPEDANCE_NSPM = 1.24e5
-#: A voided-sleeper detection matches a voided sleeper at most this many supports away.
-VOID_MATCH_SUPPORTS = 1
+#: An axle-box channel this many samples exactly zero at the end of a chunk is at rest: a
+#: wheelset that ``wheels: seen`` holds in its static equilibrium (docs/engine.md §4.8).
+REST_SAMPLES = 64
 
 
 @dataclass(frozen=True)
@@ -454,60 +451,6 @@ def stream_channel(name: str) -> tuple[str, str]:
     return "", name
 
 
-def _support(event: dict) -> int:
-    """The support index of a support fault's event (``parameters``, or the message's
-    ``parameters_json``)."""
-    params = event.get("parameters")
-    if params is None:
-        params = json.loads(event.get("parameters_json") or "{}")
-    return int(params["support"])
-
-
-def time_s(item: dict) -> float:
-    """The time after the start [s] of a detection or a ground-truth event as a dict: its
-    ``stamp_s``, or ``sample_index / fs_hz`` (the messages' fields: each index counts samples
-    of its own stream, so only the ratio compares)."""
-    if "stamp_s" in item:
-        return float(item["stamp_s"])
-    return int(item["sample_index"]) / float(item["fs_hz"])
-
-
-def score(detections, events, speed_mps: float, tolerance_s: float = MATCH_S, frame_m: float = 8.0) -> dict:
-    """Detections against the ground truth (docs/defects.md §6), both as dicts (``to_dict``, or
-    the messages' fields) with ``type``, ``wheelset`` and a time (:func:`time_s`): a
-    ``wheel_flat`` detection is a hit when a
-    ``flat_impact`` lies within ``tolerance_s`` of it; a ``corrugation`` detection when its frame
-    (``frame_m`` of track at ``speed_mps``, from its stamp) overlaps a corrugated span its
-    wheelset runs over (entry to exit); a ``voided_sleeper`` detection when a voided sleeper of
-    the ground truth is within VOID_MATCH_SUPPORTS supports of it. Returns, per detection type,
-    the detections, hits and false alarms, and the events per type."""
-    flats = np.array(sorted(time_s(e) for e in events if e["type"] == "flat_impact"))
-    voids = {_support(e) for e in events if e["type"] == "voided_sleeper"}
-    spans, open_ = [], {}
-    for e in sorted(events, key=time_s):
-        if e["type"] == "corrugation_entry":
-            open_[(e["wheelset"], e["defect"])] = time_s(e)
-        elif e["type"] == "corrugation_exit":
-            t_in = open_.pop((e["wheelset"], e["defect"]), -math.inf)
-            spans.append((e["wheelset"], t_in, time_s(e)))
-    spans += [(w, t, math.inf) for (w, _), t in open_.items()]  # still inside at the end
-    t_frame = frame_m / speed_mps
-    out = {t: {"detections": 0, "hits": 0, "false_alarms": 0} for t in DETECTION_TYPES}
-    for d in detections:
-        t = time_s(d)
-        if d["type"] == "wheel_flat":
-            hit = flats.size > 0 and float(np.min(np.abs(flats - t))) <= tolerance_s
-        elif d["type"] == "voided_sleeper":
-            hit = any(abs(int(d["support"]) - v) <= VOID_MATCH_SUPPORTS for v in voids)
-        else:
-            hit = any(w == d["wheelset"] and t_in - t_frame <= t <= t_out for w, t_in, t_out in spans)
-        row = out[d["type"]]
-        row["detections"] += 1
-        row["hits" if hit else "false_alarms"] += 1
-    out["events"] = {t: sum(e["type"] == t for e in events) for t in sorted({e["type"] for e in events})}
-    return out
-
-
 class _Site:
     """The wheel-load channels of one WILD site, aligned by sample index for one
     :class:`WheelFlatDetector` (the channels may arrive in separate chunks, in any order)."""
@@ -561,7 +504,10 @@ class Monitor:
     axle-box acceleration channels [m/s^2, core sign: positive downward], each read by a
     :class:`CorrugationDetector` for its wheelset (:func:`channel_wheelset`); start_s: axle-box
     samples before this time [s] are skipped (the start-up ramp: the roughness grows during it,
-    which a baseline learnt there would mistake for new lines). Every channel keeps its own rate
+    which a baseline learnt there would mistake for new lines); an axle-box channel at rest
+    (REST_SAMPLES exact zeros: a wheelset held in its static equilibrium outside the sensors'
+    view) is not read, and after it its detector starts afresh, ``start_s`` after the first
+    moving sample (the wheelset's own ramp). Every channel keeps its own rate
     and sample index (``first_sample_index`` on the channel's own scale). A gap in a channel's
     indices, or a new rate, restarts its detector from there (counted in :attr:`gaps`).
     :meth:`set_scenario` changes the scenario from a given time: each axle-box detector is
@@ -588,6 +534,7 @@ class Monitor:
         self._corr = {}  # name -> (detector, its scenario, fs)
         self._axle_gaps = 0
         self._axle_end = {}
+        self._axle_from = {}  # name -> first sample index read (its ramp passed); -1: at rest
         self.displacements = disp
         self._voids = _Site(disp, self._make_voids) if disp else None
         self._speed = scenario.speed_mps
@@ -662,7 +609,11 @@ class Monitor:
         skip = max(0, math.ceil(round(self.start_s * fs_hz, 6)) - first)
         if skip >= x.size:
             return []
-        first, x = first + skip, x[skip:]
+        first, x, rests = self._moving(name, first + skip, fs_hz, x[skip:])
+        if x.size == 0:
+            if rests:
+                self._corr.pop(name, None)
+            return []
         scenario = self._scenario_at(first / fs_hz)
         held = self._corr.get(name)
         if held is not None and (self._axle_end[name] != first or held[2] != fs_hz):
@@ -672,7 +623,29 @@ class Monitor:
             det = CorrugationDetector.for_scenario(scenario, fs_hz, self._axle[name])
             held = self._corr[name] = (det, scenario, fs_hz)
         self._axle_end[name] = first + x.size
-        return held[0].push(first, x)
+        found = held[0].push(first, x)
+        if rests:
+            del self._corr[name]
+        return found
+
+    def _moving(self, name: str, first: int, fs_hz: float, x: np.ndarray):
+        """The part of axle-box samples ``x`` (from ``first``) to read, as (first index, samples,
+        whether the channel comes to rest after them): none while it rests, and after a rest
+        only from ``start_s`` after its first moving sample. Its detector's run ends at a rest
+        (the next one learns its baseline again)."""
+        start = self._axle_from.get(name, 0)
+        moving = np.flatnonzero(x)
+        if start < 0:
+            if moving.size == 0:
+                return first, x[:0], False
+            start = first + int(moving[0]) + math.ceil(round(self.start_s * fs_hz, 6))
+        end = 0 if moving.size == 0 else int(moving[-1]) + 1
+        rests = x.size - end >= REST_SAMPLES
+        if not rests:
+            end = x.size
+        self._axle_from[name] = -1 if rests else start
+        lo = min(max(0, start - first), end)
+        return first + lo, x[lo:end], rests
 
     def push(self, chunk, streams: dict) -> list[Detection]:
         """One simulator step: the engine chunk (``Simulator.step``) and the streams

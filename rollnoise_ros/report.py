@@ -97,10 +97,10 @@ def summarize(out: Path, sim: dict, spec: dict, rec: dict, wall_s: float, png, d
 
 
 def _monitoring(sim: dict, detector: dict | None) -> dict | None:
-    """Ground truth and detections, scored (monitoring.score), or None without a detector."""
+    """Ground truth and detections, scored (scoring.score), or None without a detector."""
     if not detector:
         return None
-    from rollnoise_core.monitoring import score
+    from rollnoise_core.scoring import score
 
     speed = sim.get("speed_kmh", 0.0) / 3.6
     found = detector.get("detections_list", [])

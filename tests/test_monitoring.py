@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import rollnoise_core as rc
-from rollnoise_core import defects, monitoring
+from rollnoise_core import defects, monitoring, scoring
 from rollnoise_core.sensors import Measurement, TracksideSensor
 from rollnoise_core.timedomain import Simulator
 
@@ -211,7 +211,7 @@ def test_monitor_fed_channel_by_channel_in_any_order_equals_the_step_feed(wild_r
     key = lambda d: (d.type, d.sample_index, d.channel)  # noqa: E731
     assert sorted(map(key, again)) == sorted(map(key, found))
     assert sorted((d.to_dict() for d in again), key=str) == sorted((d.to_dict() for d in found), key=str)
-    sc = monitoring.score([d.to_dict() for d in found], [e.to_dict() for e in events], sim.scenario.speed_mps)
+    sc = scoring.score([d.to_dict() for d in found], [e.to_dict() for e in events], sim.scenario.speed_mps)
     assert sc["wheel_flat"] == {"detections": 1, "hits": 1, "false_alarms": 0}
 
 
@@ -250,7 +250,7 @@ def test_score_counts_hits_and_false_alarms():
         {"type": "corrugation", "stamp_s": 1.9, "wheelset": 0},  # an 8 m frame at 40 m/s: 0.2 s
         {"type": "corrugation", "stamp_s": 2.5, "wheelset": 1},
     ]
-    sc = monitoring.score(dets, events, 40.0)
+    sc = scoring.score(dets, events, 40.0)
     assert sc["wheel_flat"] == {"detections": 2, "hits": 1, "false_alarms": 1}
     assert sc["corrugation"] == {"detections": 2, "hits": 1, "false_alarms": 1}
     assert sc["events"] == {"corrugation_entry": 1, "corrugation_exit": 1, "flat_impact": 1}
@@ -271,3 +271,28 @@ def test_bad_monitored_channel_gets_one_line(name, match):
     with pytest.raises(ValueError, match=match) as e:
         monitoring.Monitor(rc.case("stiff-300"), wild=(), axleboxes=(name,))
     assert "\n" not in str(e.value)
+
+
+def test_axle_box_channel_at_rest_is_not_read_and_its_detector_starts_after_the_ramp():
+    """An axle-box channel as ``wheels: seen`` gives it (exact zeros while the wheelset rests,
+    then its ramp; docs/engine.md §4.8), fed in chunks of 1000: 1 s at rest, a 0.3 s ramp of
+    white noise with a resonance's line at 1.5 kHz, the same with a new line at 1 kHz from 4 s
+    to 6 s, rest again, and the first signal. Exactly one detection, of the new line, in a
+    frame that overlaps it; no restart counted as a gap. (The baseline was learnt at rest
+    before: the resonance's line rose from nothing, at each start.)"""
+    fs, start = 12800.0, 0.3
+    s = rc.case("stiff-300").replace(speed_mps=200 / 3.6)
+    name = "wheelset_0/axlebox_acceleration"
+    m = monitoring.Monitor(s, wild=(), axleboxes=(name,), start_s=start)
+    rng = np.random.default_rng(5)
+    t = np.arange(int(9.0 * fs)) / fs
+    x = rng.standard_normal(t.size) + 3.0 * np.sin(2 * np.pi * 1500.0 * t)  # a resonance's line
+    x *= np.clip((t - 1.0) / start, 0.0, 1.0)
+    x += 3.0 * np.sin(2 * np.pi * 1000.0 * t) * ((t >= 4.0) & (t < 6.0))
+    x[(t < 1.0) | ((t >= 6.0) & (t < 7.0))] = 0.0
+    x[(t >= 7.0) & (t < 7.0 + start)] *= (t[(t >= 7.0) & (t < 7.0 + start)] - 7.0) / start
+    found = [d for i in range(0, t.size, 1000) for d in m.push_channel(name, i, fs, x[i : i + 1000])]
+    assert [d.type for d in found] == ["corrugation"]
+    assert found[0].frequency_hz == pytest.approx(1000.0, rel=0.01)
+    assert 4.0 - 8.0 / s.speed_mps <= found[0].stamp_s < 6.0  # its frame (8 m) overlaps the line
+    assert m.gaps == 0

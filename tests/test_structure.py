@@ -28,7 +28,7 @@ LAYERS = {
     "outputstages span "
     "timedomain "
     "warmup",
-    "fed by chunks": "soundpower passby mictable microphone cnossos monitoring voids",
+    "fed by chunks": "soundpower passby mictable microphone cnossos monitoring voids scoring",
     "runs and tools": "runs paper sweep sweeprun runwriter manifest scenario_track scenario_file plots cli "
     "cli_acoustics",
 }

@@ -5,7 +5,8 @@ invariance."""
 import numpy as np
 import pytest
 
-from rollnoise_core.monitoring import Monitor, score
+from rollnoise_core.monitoring import Monitor
+from rollnoise_core.scoring import score
 from rollnoise_core.voids import VoidedSleeperDetector
 
 FS = 12800.0

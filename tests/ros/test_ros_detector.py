@@ -33,7 +33,8 @@ def _detections(msgs):
 
 def test_wheel_flat_ground_truth_and_detections_live_and_replayed(tmp_path, procs):
     from rollnoise_core import scenario_file
-    from rollnoise_core.monitoring import monitored_channels, score
+    from rollnoise_core.monitoring import monitored_channels
+    from rollnoise_core.scoring import score
     from rollnoise_ros import topics as T
     from rollnoise_ros.convert import DETECTION_VALUES, stamp_to_ns
 
