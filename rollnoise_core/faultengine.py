@@ -175,7 +175,7 @@ class FaultSet:
         ff_padded = np.zeros((n_f, n_f + 2, n_lags + fk.GROUP))  # + zero rows and lags
         ff_padded[:, :n_f, :n_lags] = ff
         rec_rows = np.zeros((3, n_f, max(n_w, n_f), fk.GROUP), np.int64)
-        rec_wts = np.zeros((6, n_f, max(n_w, n_f), fk.GROUP))
+        rec_wts = np.zeros((5, n_f, max(n_w, n_f), fk.GROUP))
         fk.reset(rec_rows, rec_wts, n_rows, n_f)
         self.arrays = fk.FaultArrays(
             tables[0],

@@ -39,8 +39,9 @@ GROUP = 4  # the samples whose later lags go into the rings in one pass (kernels
 
 # x: (n_w, n) wheel positions [m] of the call; out: (2, n_f, n) the correction forces Phi and
 # the faulted supports' forces R_f [N]
-# rows (3, n_f, max(n_w, n_f), GROUP) int64 and wts (6, ...) float: the group's records for
-# group_pass (wheel -> fault rows and weights, fault -> wheel, fault -> fault); near: (n_f, n_f)
+# rows (3, n_f, max(n_w, n_f), GROUP) int64 and wts (5, ...) float: the group's records for
+# group_pass (wheel -> fault rows and their two weights, fault -> wheel likewise, fault ->
+# fault: one row and weight); near: (n_f, n_f)
 # bool, the pairs whose ff row is not zero (within the reach): the others get no pass
 FaultArrays = namedtuple(
     "FaultArrays", "w2f f2w ff x0 step law pad bal state ring acc coef rows wts mode x out dt near"
@@ -105,6 +106,25 @@ def _pass(ring, r, hh, table, t, rows, wts, i_row, i_a, f, a, n):
             + b2 * table[t, r2 + 1, p + uint64(2)]
             + a3 * table[t, r3, p + uint64(1)]
             + b3 * table[t, r3 + 1, p + uint64(1)]
+        )
+
+
+@njit(cache=True, inline="always", fastmath={"contract"})
+def _pass_row(ring, r, hh, table, t, rows, wts, i_row, i_a, f, a, n):
+    """:func:`_pass` for a table read at one row per sample, not blended (``ff``: the other
+    fault is at a fixed position): ``ring[r, hh + p] += sum_k wts[i_a, f, a, k] table[t,
+    rows_k, G + p - k]``, half the multiply-adds."""
+    r0, r1, r2, r3 = rows[i_row, f, a, 0], rows[i_row, f, a, 1], rows[i_row, f, a, 2], rows[i_row, f, a, 3]
+    a0, a1, a2, a3 = wts[i_a, f, a, 0], wts[i_a, f, a, 1], wts[i_a, f, a, 2], wts[i_a, f, a, 3]
+    if a0 == 0.0 and a1 == 0.0 and a2 == 0.0 and a3 == 0.0:
+        return
+    hp = uint64(hh)
+    for p in range(uint64(n)):
+        ring[r, hp + p] += (
+            a0 * table[t, r0, p + uint64(4)]
+            + a1 * table[t, r1, p + uint64(3)]
+            + a2 * table[t, r2, p + uint64(2)]
+            + a3 * table[t, r3, p + uint64(1)]
         )
 
 
@@ -252,7 +272,7 @@ def group_pass(w2f, f2w, ff, ring, rows, wts, hh, rings):
             _pass(ring, f, hh, w2f, 0, rows, wts, 0, 0, f, a, n)
             _pass(rings, a, hh, f2w, 0, rows, wts, 1, 2, f, a, n)
         for g in range(n_f):
-            _pass(ring, g, hh, ff, f, rows, wts, 2, 4, f, g, n)
+            _pass_row(ring, g, hh, ff, f, rows, wts, 2, 4, f, g, n)
     reset(rows, wts, w2f.shape[1] - 2, ff.shape[1] - 1)
 
 
