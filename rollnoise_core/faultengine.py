@@ -115,7 +115,7 @@ NO_FAULTS = fk.FaultArrays(
     np.zeros(0),
     np.zeros((0, fk.N_C)),
     np.zeros((3, 0, 0, fk.GROUP), np.int64),
-    np.zeros((6, 0, 0, fk.GROUP)),
+    np.zeros((5, 0, 0, fk.GROUP)),
     np.array([1.0, -np.inf, 0.0]),
     np.zeros((0, 0)),
     np.zeros((2, 0, 0)),
