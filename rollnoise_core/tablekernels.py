@@ -6,7 +6,8 @@ the periodic track; :func:`moving_free_table` -- the same for the continuously s
 
 Sensors (trackside.py): :func:`scatter_sensor` -- a fixed point's response to the moving
 wheel forces, scattered from its table into a ring, as the table engine scatters;
-:func:`scatter_poles` -- the same in the pole form (exact heads, a pole tail);
+:func:`scatter_poles` -- the same in the pole form (exact heads, a pole tail), for all the
+points of one table at once;
 :func:`fir_valid` -- the stage's direct-form filters; :func:`fir_every` -- every n-th output
 of one (the force decimator).
 """
@@ -277,89 +278,131 @@ def scatter_sensor(table, x0, step, onset, ring, head, force, pos, out):
     head[0] = h
 
 
-@njit(cache=True, nogil=True)
-def scatter_poles(head, base, res, lam, x0, step, ring, pring, state, where, force, pos, out):
-    """Advance a fixed sensor in the pole form (trackside.py, ``form="poles"``) by
-    ``force.shape[1]`` samples, a multiple of GROUP (= 4):
+@njit(cache=True, inline="always")
+def _group_position(force, pos, a, g0, rel0, step, rows, ca, cb) -> bool:
+    """The unclipped table rows (``floor((pos - rel0) / step)``, blended linearly) of wheel
+    ``a``'s group of GROUP samples from ``g0`` and its forces split onto them, as
+    :func:`_group_rows` but for every point of a table at once (each point's rows are these
+    less its ``bay_rows``); False when every force is zero."""
+    if (
+        force[a, g0] == 0.0
+        and force[a, g0 + 1] == 0.0
+        and force[a, g0 + 2] == 0.0
+        and force[a, g0 + 3] == 0.0
+    ):
+        return False
+    for k in range(GROUP):
+        r = (pos[a, g0 + k] - rel0) / step
+        b = np.floor(r)
+        w = r - b
+        rows[k] = int(b)
+        ca[k] = force[a, g0 + k] * (1.0 - w)
+        cb[k] = force[a, g0 + k] * w
+    return True
 
-        y[n] = sum_k sum_{j < H} F_k[n - base[r] - j] head[r, 3 + j]  +  sum_p Re s_p[n],
-        s_p[n] = lam_p s_p[n - 1] + sum_k R_p(r) F_k[n - base[r] - H],
+
+@njit(cache=True, nogil=True)
+def scatter_poles(head, base, res, lam, rel0, step, bay_rows, ring, pring, state, where, force, pos, out):
+    """Advance the points of one sensor table in the pole form (trackside.py, ``form="poles"``)
+    by ``force.shape[1]`` samples, a multiple of GROUP (= 4). For point m:
+
+        y_m[n] = sum_k sum_{j < H} F_k[n - base[r] - j] head[r, 3 + j]  +  sum_p Re s_mp[n],
+        s_mp[n] = lam_p s_mp[n - 1] + sum_k R_p(r) F_k[n - base[r] - H],
 
     row r's exact head covering lags ``base[r] .. base[r] + H - 1`` and its tail from lag
     ``D_r = base[r] + H`` on being ``Re sum_p R_p(r) lam_p^(lag - D_r)``, r the row of wheel k at
-    the force's sample: ``(pos - x0) / step``, rows r, r + 1 weighted ``1 - w``, ``w``, each with
-    its own lags. A wheel's group of GROUP samples counts only when all its positions lie on
-    the rows (``0 <= r < n_rows - 1``). When the group's rows share one base (the rule: rows
-    are 1.7 cm apart and bases change every few rows), its heads are added in one pass and its
-    pole inputs in another; otherwise per sample and row.
+    the force's sample: ``(pos - rel0) / step - bay_rows[m]`` (the points of a table lie whole
+    bays apart, so the rows and weights of a wheel are computed once for all), rows r, r + 1
+    weighted ``1 - w``, ``w``, each with its own lags. A wheel's group of GROUP samples counts for
+    a point only when all its rows lie on the table (``0 <= r < n_rows - 1``). When the group's
+    rows share one base (the rule: rows are 1.7 cm apart and bases change every few rows), its
+    heads are added in one pass and its pole inputs in another; otherwise per sample and row.
 
     Shapes and constraints: head (n_rows, H + 6) float32: three zero columns, the H lags,
     three zero columns; base (n_rows,) int64, ``0 <= base[r] <= n_lags - H``, H >= GROUP; res
     (n_rows, 2 S) float32, the real parts of the S residues then the imaginary parts; lam
-    (2 S,) float64 likewise; ring (SENSOR_BLOCK + n_lags + 2 GROUP,) the heads' future values,
-    shifted back every SENSOR_BLOCK samples; pring (M * 2 S,) float64 the poles' future inputs, M a
-    power of two >= n_lags + 2 GROUP, circular; state (2 S,) the pole states; where [ring
-    head, sample count mod M]. ``out`` gets the completed values. Every sum runs in a fixed
-    order, so the result does not depend on the chunking."""
+    (2 S,) float64 likewise; bay_rows (P,) int64; ring (P, SENSOR_BLOCK + n_lags + 2 GROUP) the
+    heads' future values, shifted back every SENSOR_BLOCK samples; pring (P, M * 2 S) float64
+    the poles' future inputs, M a power of two >= n_lags + 2 GROUP, circular; state (P, 2 S)
+    the pole states; where [ring head, sample count mod M], shared by the points. ``out`` (P, n)
+    gets the completed values. Every sum runs in a fixed order, so the result does not depend on
+    the chunking, nor on which points share a call."""
     n_w, n = force.shape
+    n_p = bay_rows.size
     n_rows = head.shape[0]
     hl = head.shape[1] - 6
     s2 = lam.size
     ns = s2 // 2
-    mask = pring.size // s2 - 1
-    keep = ring.size - SENSOR_BLOCK
+    mask = pring.shape[1] // s2 - 1
+    keep = ring.shape[1] - SENSOR_BLOCK
     h = where[0]
     t = where[1]
+    at = np.empty(GROUP, np.int64)
     rows = np.empty(GROUP, np.int64)
     ca = np.empty(GROUP)
     cb = np.empty(GROUP)
     for g0 in range(0, n, GROUP):
         for a in range(n_w):
-            if not _group_rows(force, pos, a, g0, x0, step, n_rows, rows, ca, cb):
+            if not _group_position(force, pos, a, g0, rel0, step, at, ca, cb):
                 continue
-            bs = base[rows[0]]
-            common = True
-            for i in range(GROUP):
-                common = common and base[rows[i]] == bs and base[rows[i] + 1] == bs
-            if common:
-                _group_head(ring, uint64(h + bs), head, rows, ca, cb, uint64(hl + 3))
-                _group_tail(pring, uint64(t + bs + hl), uint64(mask), res, rows, ca, cb)
-                continue
-            for i in range(GROUP):
-                for side in range(2):
-                    rr = rows[i] + side
-                    c = cb[i] if side else ca[i]
-                    at = uint64(h + i + base[rr])
-                    for j in range(uint64(hl)):
-                        ring[at + j] += c * head[rr, j + uint64(3)]
-                    q = uint64(((t + i + base[rr] + hl) & mask) * s2)
-                    for p in range(uint64(s2)):
-                        pring[q + p] += c * res[rr, p]
+            for m in range(n_p):
+                on = True
+                for k in range(GROUP):
+                    rows[k] = at[k] - bay_rows[m]
+                    on = on and 0 <= rows[k] < n_rows - 1
+                if on:
+                    _point_group(head, base, res, ring[m], pring[m], h, t, mask, hl, s2, rows, ca, cb)
         nsu = uint64(ns)
-        for i in range(GROUP):  # the pole states, vectorised over the poles (unsigned indices)
-            q = uint64(((t + i) & mask) * s2)
-            for p in range(nsu):
-                sr, si = state[p], state[nsu + p]
-                lr, li = lam[p], lam[nsu + p]
-                state[p] = lr * sr - li * si + pring[q + p]
-                state[nsu + p] = lr * si + li * sr + pring[q + nsu + p]
-            for p in range(uint64(s2)):
-                pring[q + p] = 0.0
-            y0, y1, y2, y3 = 0.0, 0.0, 0.0, 0.0  # sum_p Re s_p in four lanes, in a fixed order
-            for p in range(0, ns, 4):
-                y0 += state[p]
-                y1 += state[p + 1]
-                y2 += state[p + 2]
-                y3 += state[p + 3]
-            out[g0 + i] = ring[h + i] + ((y0 + y1) + (y2 + y3))
+        for m in range(n_p):
+            sm, pm = state[m], pring[m]
+            for i in range(GROUP):  # the pole states, vectorised over the poles (unsigned indices)
+                q = uint64(((t + i) & mask) * s2)
+                for p in range(nsu):
+                    sr, si = sm[p], sm[nsu + p]
+                    lr, li = lam[p], lam[nsu + p]
+                    sm[p] = lr * sr - li * si + pm[q + p]
+                    sm[nsu + p] = lr * si + li * sr + pm[q + nsu + p]
+                for p in range(uint64(s2)):
+                    pm[q + p] = 0.0
+                y0, y1, y2, y3 = 0.0, 0.0, 0.0, 0.0  # sum_p Re s_p in four lanes, in a fixed order
+                for p in range(0, ns, 4):
+                    y0 += sm[p]
+                    y1 += sm[p + 1]
+                    y2 += sm[p + 2]
+                    y3 += sm[p + 3]
+                out[m, g0 + i] = ring[m, h + i] + ((y0 + y1) + (y2 + y3))
         h += GROUP
         t = (t + GROUP) & mask
         if h >= SENSOR_BLOCK:
-            ring[:keep] = ring[h : h + keep]
-            ring[keep:] = 0.0
+            for m in range(n_p):
+                ring[m, :keep] = ring[m, h : h + keep]
+                ring[m, keep:] = 0.0
             h = 0
     where[0] = h
     where[1] = t
+
+
+@njit(cache=True, inline="always")
+def _point_group(head, base, res, ring, pring, h, t, mask, hl, s2, rows, ca, cb):
+    """One wheel's group of GROUP samples into one point's rings (:func:`scatter_poles`)."""
+    bs = base[rows[0]]
+    common = True
+    for i in range(GROUP):
+        common = common and base[rows[i]] == bs and base[rows[i] + 1] == bs
+    if common:
+        _group_head(ring, uint64(h + bs), head, rows, ca, cb, uint64(hl + 3))
+        _group_tail(pring, uint64(t + bs + hl), uint64(mask), res, rows, ca, cb)
+        return
+    for i in range(GROUP):
+        for side in range(2):
+            rr = rows[i] + side
+            c = cb[i] if side else ca[i]
+            at = uint64(h + i + base[rr])
+            for j in range(uint64(hl)):
+                ring[at + j] += c * head[rr, j + uint64(3)]
+            q = uint64(((t + i + base[rr] + hl) & mask) * s2)
+            for p in range(uint64(s2)):
+                pring[q + p] += c * res[rr, p]
 
 
 @njit(cache=True, inline="always")

@@ -28,8 +28,12 @@ and never delays it.
 * **Rate**: the forces are low-passed and decimated by ``decimation`` (2 when the band allows
   it: the table then has half the lags at half the rate, a quarter of the work) before they
   are scattered into the sensor's ring, as the table engine scatters (tablekernels.scatter_sensor).
-* **Threads**: the points are independent; ``threads`` > 1 splits them into contiguous
-  batches run at the same time (measured: benchmarks/bench_train.py, docs/engine.md §5.5).
+* **Tables shared**: the points of one table (the same quantity at the same bay phase, whole
+  bays apart, as the cribs of a WILD site) run in one kernel call, which finds each wheel's
+  rows once for all of them.
+* **Threads**: the points are independent; ``threads`` > 1 splits each table's points into
+  that many parts, run at the same time (measured: benchmarks/bench_train.py, docs/engine.md
+  §5.5).
 * **Derivatives**: velocity and acceleration by least-squares FIR differentiators exact to
   0.05 % up to 0.4 of the sensor rate (the engine's central differences lose 1 dB there).
 
@@ -376,10 +380,12 @@ class _DirectFir(_Fir):
 
 
 class _Point:
-    """One sensor table in use: padded rows (GROUP zero columns in front and behind, a zero
-    row at the end), track position of row 0, row onsets, the ring of future values."""
+    """One sensor table in use in the full form (a unit of the stage; also the microphone's rail
+    table): padded rows (GROUP zero columns in front and behind, a zero row at the end), track
+    position of row 0, row onsets, the ring of future values; ``index``: the point's place in
+    the stage's flat order."""
 
-    def __init__(self, table: np.ndarray, x0: float, step: float):
+    def __init__(self, table: np.ndarray, x0: float, step: float, index: int = 0):
         g = kernels.GROUP
         self.n_lags = table.shape[1]
         self.table = np.zeros((table.shape[0] + 1, self.n_lags + 2 * g), np.float32)
@@ -389,6 +395,7 @@ class _Point:
         self.x0, self.step = x0, step
         self.ring = np.zeros(tablekernels.SENSOR_BLOCK + self.n_lags + 2 * g)
         self.head = np.zeros(1, np.int64)
+        self.index = [index]
 
     def run(self, force: np.ndarray, pos: np.ndarray) -> np.ndarray:
         out = np.empty(force.shape[1])
@@ -396,6 +403,9 @@ class _Point:
             self.table, self.x0, self.step, self.onset, self.ring, self.head, force, pos, out
         )
         return out
+
+    def run_all(self, force: np.ndarray, pos: np.ndarray) -> list[np.ndarray]:
+        return [self.run(force, pos)]
 
 
 def _four_lanes(a: np.ndarray) -> np.ndarray:
@@ -406,12 +416,14 @@ def _four_lanes(a: np.ndarray) -> np.ndarray:
     return np.concatenate([np.pad(a[..., :n_s], widths), np.pad(a[..., n_s:], widths)], axis=-1)
 
 
-class _PolePoint:
-    """One sensor point in the pole form (:func:`fit_poles`, tablekernels.scatter_poles): the
-    heads, the residues, the rings of the heads' future values and of the poles' future
-    inputs, the pole states."""
+class _PoleTable:
+    """The points of one sensor table in the pole form (:func:`fit_poles`,
+    tablekernels.scatter_poles), whole bays apart: the heads, the residues, and per point the
+    rings of the heads' future values and of the poles' future inputs and the pole states.
+    ``bays``: each point's bay index (its rows are the table's less ``bays * phases``);
+    ``index``: the points' places in the stage's flat order."""
 
-    def __init__(self, arrays: dict, n_lags: int, x0: float, step: float):
+    def __init__(self, arrays: dict, n_lags: int, rel0: float, step: float, phases: int, bays, index):
         g = kernels.GROUP
         self.n_lags = n_lags
         head = np.asarray(arrays["head"], np.float32)
@@ -419,32 +431,35 @@ class _PolePoint:
         self.base = np.ascontiguousarray(arrays["base"], np.int64)
         self.res = np.ascontiguousarray(_four_lanes(np.asarray(arrays["res"])), np.float32)
         self.lam = np.ascontiguousarray(_four_lanes(np.asarray(arrays["lam"], float)))
-        self.x0, self.step = x0, step
-        self.ring = np.zeros(tablekernels.SENSOR_BLOCK + n_lags + 2 * g)
-        self.pring = np.zeros((1 << int(np.ceil(np.log2(n_lags + 2 * g)))) * self.lam.size)
-        self.state = np.zeros(self.lam.size)
+        self.rel0, self.step = rel0, step
+        self.bay_rows = np.asarray(bays, np.int64) * phases
+        self.index = list(index)
+        n_p = len(self.index)
+        self.ring = np.zeros((n_p, tablekernels.SENSOR_BLOCK + n_lags + 2 * g))
+        self.pring = np.zeros((n_p, (1 << int(np.ceil(np.log2(n_lags + 2 * g)))) * self.lam.size))
+        self.state = np.zeros((n_p, self.lam.size))
         self.where = np.zeros(2, np.int64)
 
-    def run(self, force: np.ndarray, pos: np.ndarray) -> np.ndarray:
-        out = np.empty(force.shape[1])
+    def run_all(self, force: np.ndarray, pos: np.ndarray) -> list[np.ndarray]:
+        out = np.empty((len(self.index), force.shape[1]))
         tablekernels.scatter_poles(
-            self.head, self.base, self.res, self.lam, self.x0, self.step, self.ring, self.pring,
-            self.state, self.where, force, pos, out,
+            self.head, self.base, self.res, self.lam, self.rel0, self.step, self.bay_rows, self.ring,
+            self.pring, self.state, self.where, force, pos, out,
         )  # fmt: skip
-        return out
+        return list(out)
 
 
-def _run_batch(points: list, force: np.ndarray, pos: np.ndarray) -> list[np.ndarray]:
-    return [p.run(force, pos) for p in points]
+def _run_batch(units: list, force: np.ndarray, pos: np.ndarray) -> list[tuple[int, np.ndarray]]:
+    return [(i, y) for u in units for i, y in zip(u.index, u.run_all(force, pos), strict=True)]
 
 
-def _split(points: list, threads: int) -> tuple[list[list], ThreadPoolExecutor | None]:
-    """The points in ``threads`` contiguous batches of near-equal size (each point is
-    independent, so the results do not depend on the split), and a pool for all but the first
-    (None for one thread or one batch)."""
-    n = min(threads, max(1, len(points)))
-    cuts = [round(i * len(points) / n) for i in range(n + 1)]
-    batches = [points[a:b] for a, b in zip(cuts[:-1], cuts[1:], strict=True)]
+def _split(units: list, threads: int) -> tuple[list[list], ThreadPoolExecutor | None]:
+    """The units in ``threads`` batches, unit u to batch u mod threads (the tables come split
+    into ``threads`` units each, so that the batches are near-equal; each point is independent,
+    so the results do not depend on the split), and a pool for all but the first (None for one
+    thread or one batch)."""
+    n = min(threads, max(1, len(units)))
+    batches = [units[b::n] for b in range(n)]
     pool = ThreadPoolExecutor(n - 1, thread_name_prefix="rollnoise-sensors") if n > 1 else None
     return batches, pool
 
@@ -484,42 +499,51 @@ class TracksideStage:
         d = tr.spacing_m
         n_lags = int(round(ir_length_s * self.fs))
         self.builds: list[cache.CacheInfo] = []
-        self.points: list[list[_Point]] = []
+        self.n_lags = n_lags
+        self.n_points = []  # points per sensor, in the stage's flat order
         self.truncation = {}
         self.fit_error = {}
+        units, tables = [], {}  # tables: spec -> (arrays, [(bay, flat index)])
         for s in self.sensors:
             s.check_on(d)
             xs = [s.x_m] + ([] if s.shear_gauges_m is None else list(s.shear_gauges_m))
-            pts, errors = [], []
+            errors = []
             for j, x in enumerate(xs):
                 quantity = "displacement" if j == 0 else "shear"
                 # the bay phase to 1 nm: x % d of positions written as decimals differs in the
                 # last bits from bay to bay, and each value was a table of its own
                 spec = SensorTableSpec(round(float(x % d), 9) % d, self.fs, n_lags, self.reach, quantity)
+                index = sum(self.n_points) + j
                 if self.form == "table":
                     arrays, info = sensor_table(tr, spec, progress, use_cache)
                     self.builds.append(info)
+                    x0 = np.floor(x / d) * d + float(arrays["rel"][0])
+                    units.append(_Point(arrays["rows"], x0, d / spec.phases, index))
                 else:
-                    arrays, infos = sensor_poles(tr, spec, progress, use_cache)
-                    self.builds.extend(infos)
+                    if spec not in tables:
+                        arrays, infos = sensor_poles(tr, spec, progress, use_cache)
+                        self.builds.extend(infos)
+                        tables[spec] = (arrays, [])
+                    arrays = tables[spec][0]
+                    tables[spec][1].append((int(np.floor(x / d)), index))
                     errors.append(float(arrays["error"]))
-                x0 = np.floor(x / d) * d + float(arrays["rel"][0])
-                if self.form == "table":
-                    pts.append(_Point(arrays["rows"], x0, d / spec.phases))
-                else:
-                    pts.append(_PolePoint(arrays, n_lags, x0, d / spec.phases))
                 if j == 0:
                     self.truncation[s.name] = (
-                        float(arrays["truncation"])
-                        if "truncation" in arrays
-                        else (truncation(arrays["rows"]))
+                        float(arrays["truncation"]) if "truncation" in arrays else truncation(arrays["rows"])
                     )
-            self.points.append(pts)
+            self.n_points.append(len(xs))
             if errors:
                 self.fit_error[s.name] = tuple(errors)
-        self._batches, self._pool = _split(
-            [p for pts in self.points for p in pts], validate.integer("threads", threads, 1, 64)
-        )
+        n_threads = validate.integer("threads", threads, 1, 64)
+        for spec, (arrays, points) in tables.items():  # each table in n_threads units
+            for part in range(n_threads):
+                lo, hi = round(part * len(points) / n_threads), round((part + 1) * len(points) / n_threads)
+                if hi > lo:
+                    bays, index = zip(*points[lo:hi], strict=True)
+                    rel0 = float(arrays["rel"][0])
+                    units.append(_PoleTable(arrays, n_lags, rel0, d / spec.phases, spec.phases, bays, index))
+        self._n_flat = sum(self.n_points)
+        self._batches, self._pool = _split(units, n_threads)
         if self._pool is not None:
             weakref.finalize(self, self._pool.shutdown, wait=False)
         p0 = np.asarray(p0, float)
@@ -544,9 +568,7 @@ class TracksideStage:
         self._stage_f = np.zeros((self.n_w, 0))  # decimated forces waiting for a whole group
         self._stage_x = np.zeros((self.n_w, 0))
         self._stage_next = 0  # stage index of _stage_f[:, 0]
-        self._disp = [
-            np.zeros((len(p), (DERIV_TAPS - 1) // 2)) for p in self.points
-        ]  # wait for the derivatives
+        self._disp = [np.zeros((n, (DERIV_TAPS - 1) // 2)) for n in self.n_points]  # wait for the derivatives
         self._out_next = 0  # next stage index returned
 
     @property
@@ -556,12 +578,15 @@ class TracksideStage:
         return dec + kernels.GROUP + (DERIV_TAPS - 1) // 2
 
     def _run_points(self, force: np.ndarray, pos: np.ndarray) -> list[np.ndarray]:
-        """Every point's completed values, in order; the batches after the first on the pool's
-        threads (the kernels release the GIL), the first on this one."""
+        """Every point's completed values, in the flat order; the batches after the first on the
+        pool's threads (the kernels release the GIL), the first on this one."""
         futures = [self._pool.submit(_run_batch, b, force, pos) for b in self._batches[1:]]
-        out = _run_batch(self._batches[0], force, pos)
+        done = _run_batch(self._batches[0], force, pos)
         for f in futures:
-            out.extend(f.result())
+            done.extend(f.result())
+        out = [None] * self._n_flat
+        for i, y in done:
+            out[i] = y
         return out
 
     def push(self, index: int, force: np.ndarray, position: np.ndarray) -> dict[str, Chunk]:
@@ -605,9 +630,9 @@ class TracksideStage:
         self._stage_next += n_group
         delay = (DERIV_TAPS - 1) // 2
         flat = self._run_points(f_run, x_run)
-        for k, (s, pts) in enumerate(zip(self.sensors, self.points, strict=True)):
-            values = np.array(flat[: len(pts)])  # (points, n)
-            flat = flat[len(pts) :]
+        for k, (s, n_pts) in enumerate(zip(self.sensors, self.n_points, strict=True)):
+            values = np.array(flat[:n_pts])  # (points, n)
+            flat = flat[n_pts:]
             disp = values[:1]
             vel = self._deriv[k][0].push(disp)[0]  # for stage samples first_stage - delay ...
             acc = self._deriv[k][1].push(disp)[0]

@@ -230,7 +230,7 @@ KIND = {"rail_displacement": "displacement", "rail_velocity": "velocity", "rail_
 def _stage(s, ref: trackside.TracksideStage, form: str) -> trackside.TracksideStage:
     """A stage of ``form`` with the parameters of the simulator's stage ``ref``."""
     p0 = np.array([w.preload_n for w in s.wheelsets])
-    n_lags = ref.points[0][0].n_lags
+    n_lags = ref.n_lags
     return trackside.TracksideStage(
         s.track, s.sensors, ref.fs * ref.decimation, ref.decimation,
         n_lags / ref.fs, ref.reach, p0, form=form,
@@ -361,6 +361,21 @@ def test_threads_give_the_same_bits():
             assert other[name].names == c.names and np.array_equal(other[name].data, c.data), name
     with pytest.raises(ValueError, match=r"^threads = 0: must be an integer in \[1, 64\]$"):
         _stage_alone("poles", PASSING, 0)
+
+
+def test_points_of_one_table_share_a_call_without_changing_a_bit():
+    """Four WILD cribs whole bays apart (three tables of four points each) in one stage, on 1
+    and on 3 threads (a table split across them), against each crib in a stage of its own:
+    the same samples, bit for bit, for every crib."""
+    d = from_parameters("stiff-300").track.spacing_m
+    cribs = tuple(TracksideSensor(f"c{m}", 33.0 + m * d, (32.8 + m * d, 33.1 + m * d)) for m in range(4))
+    together = [_drive(_stage_alone("poles", cribs, n)[0], np.full(4, 65e3), [1000, 37, 4096], sensor=None)
+                for n in (1, 3)]  # fmt: skip
+    for c in cribs:
+        alone = _drive(_stage_alone("poles", (c,))[0], np.full(4, 65e3), [24000], sensor=c.name)
+        assert np.abs(alone["wheel_load"]).max() > 4e4
+        for run in together:
+            assert np.array_equal(run[c.name].data, alone.data), c.name
 
 
 def test_pole_form_reports_its_fit_error():
