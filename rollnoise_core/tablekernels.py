@@ -330,6 +330,8 @@ def scatter_poles(head, base, res, lam, rel0, step, bay_rows, ring, pring, state
     n_w, n = force.shape
     n_p = bay_rows.size
     n_rows = head.shape[0]
+    lo = rel0 + step * (bay_rows.min() - 1)  # a row beyond every point's rows
+    hi = rel0 + step * (bay_rows.max() + n_rows)
     hl = head.shape[1] - 6
     s2 = lam.size
     ns = s2 // 2
@@ -343,6 +345,8 @@ def scatter_poles(head, base, res, lam, rel0, step, bay_rows, ring, pring, state
     cb = np.empty(GROUP)
     for g0 in range(0, n, GROUP):
         for a in range(n_w):
+            if not (lo <= pos[a, g0] < hi and lo <= pos[a, g0 + GROUP - 1] < hi):
+                continue  # off every point's rows (most wheels of a long train): no division
             if not _group_position(force, pos, a, g0, rel0, step, at, ca, cb):
                 continue
             for m in range(n_p):
