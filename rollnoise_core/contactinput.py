@@ -25,6 +25,25 @@ ROUGHNESS_TAPER = (0.40, 0.50)  # fractions of fs
 INTERP_HALF = 16  # taps on each side of the band-limited interpolation of the rail profile
 #: A trailing wheelset's delay [samples] within this of a whole number is taken as whole.
 DELAY_SNAP = 1e-9
+#: The most samples of rail profile kept behind the leading wheelset (268 MB in float64).
+MAX_BEHIND = 1 << 25
+
+
+def behind_samples(s: Scenario, fs_hz: float) -> int:
+    """How many samples of rail profile the trailing wheelsets read behind the leading one at
+    ``fs_hz`` [Hz] (0 for one wheelset or a stationary contact); a one-line ValueError when
+    that is more than MAX_BEHIND (a long train at a walking pace)."""
+    offset = max(w.offset_m for w in s.wheelsets)
+    if offset == 0.0 or s.kinematics != "moving":
+        return 0
+    n = int(np.ceil(offset * fs_hz / s.speed_mps)) + 2 * INTERP_HALF + 8
+    if n > MAX_BEHIND:
+        slowest = offset * fs_hz / (MAX_BEHIND - 2 * INTERP_HALF - 8)
+        raise ValueError(
+            f"speed_mps = {s.speed_mps:g}: too slow for a {offset:g} m train at {fs_hz:g} Hz (its rail "
+            f"profile would be {n} samples, at most {MAX_BEHIND}); must be >= {slowest:.3g} m/s"
+        )
+    return n
 
 
 class RoughnessInput:
@@ -56,10 +75,8 @@ class RoughnessInput:
         before sample 0 (so it reads the stream from there on). Without it a trailing wheelset
         rolled over a smooth rail for offset / v, then over a step onto the rough one (3.8 s for
         the rear of an eight-car train at 200 km/h)."""
-        offset = max(w.offset_m for w in s.wheelsets)
-        if offset == 0.0 or s.kinematics != "moving":
-            return np.zeros(0, np.float32)
-        return self._stream.next(int(np.ceil(offset * self.fs / s.speed_mps)) + 2 * INTERP_HALF + 8)
+        n = behind_samples(s, self.fs)
+        return self._stream.next(n) if n else np.zeros(0, np.float32)
 
     def _new_stream(self, s: Scenario, part: str | None = None, key: tuple = (0,)) -> RoughnessStream:
         v = s.speed_mps

@@ -58,7 +58,7 @@ import numpy as np
 from . import cache, kernels, options, validate
 from . import wheel as wheel_mod
 from .chunk import Chunk
-from .contactinput import ROUGHNESS_TAPER, RoughnessInput
+from .contactinput import ROUGHNESS_TAPER, RoughnessInput, behind_samples
 from .defects import DefectInput, GroundTruthEvent
 from .outputstages import OutputStages
 from .railengines import FIT_FACTOR, HarmonicRail, TableRail, ir_truncation_error
@@ -98,7 +98,8 @@ def channel_names(n_wheelsets: int) -> tuple[tuple[str, str], ...]:
 
 def check_runnable(s: Scenario, fs: float, n_lags: int, f_max: float) -> None:
     """One-line ValueError if the rate ``fs`` [Hz] cannot carry the wheel modes of ``s`` (split
-    by the rotation) or ``n_lags`` rail lags are too short for its track up to ``f_max`` [Hz]."""
+    by the rotation), its train is too long for its speed (contactinput.behind_samples) or
+    ``n_lags`` rail lags are too short for its track up to ``f_max`` [Hz]."""
     for ws in s.wheelsets:
         for mode in ws.wheel.modes:
             top = mode.frequency_hz + mode.nodal_diameters * s.speed_mps / ws.wheel.radius_m / (2 * np.pi)
@@ -107,6 +108,7 @@ def check_runnable(s: Scenario, fs: float, n_lags: int, f_max: float) -> None:
                     f"fs_hz = {fs:g}: too low for the wheel mode at {mode.frequency_hz:g} Hz "
                     f"(split to {top:.0f} Hz); must be >= {top / 0.45:.0f} Hz"
                 )
+    behind_samples(s, fs)
     err, f_err = ir_truncation_error(s, fs, n_lags, 50.0, f_max)
     if err > IR_MAX_ERROR_DB:
         need = n_lags

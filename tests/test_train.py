@@ -112,6 +112,22 @@ def test_every_wheelset_rolls_the_leading_ones_rail_from_sample_0():
         assert 0.5 < ratio < 2.0, (k, ratio)
 
 
+def test_a_long_train_too_slow_for_its_rail_profile_is_refused_with_one_line():
+    """freight-20 (391 m) at 1 km/h would keep 36 million samples of rail behind its leading
+    wheelset: refused before any table is built, naming the speed that would do; at 5 km/h
+    the profile is 7.2 million samples."""
+    from rollnoise_core.contactinput import MAX_BEHIND, behind_samples
+    from rollnoise_core.scenario import from_parameters
+
+    slow = from_parameters("stiff-300", speed_kmh=1.0).with_train("freight-20")
+    with pytest.raises(
+        ValueError, match=r"^speed_mps = 0.277778: too slow for a 391.06 m train .* >= 0.298 m/s$"
+    ):
+        Simulator(slow)
+    n = behind_samples(slow.replace(speed_mps=5 / 3.6), 25600.0)
+    assert n < MAX_BEHIND and n == pytest.approx(391.06 * 25600 / (5 / 3.6), abs=50)
+
+
 SMALL = {"fs_hz": 12800.0, "f_max_hz": 5000.0, "ir_length_s": 0.02}  # fast tables
 
 
