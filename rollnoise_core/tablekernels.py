@@ -217,12 +217,11 @@ def fir_every(buf, taps_reversed, first, stride, out):
 
 
 @njit(cache=True, inline="always")
-def _group_rows(force, pos, a, g0, x0, step, n_rows, rows, ca, cb) -> bool:
-    """The table rows of wheel ``a``'s group of GROUP samples from ``g0`` (row ``(pos - x0) /
-    step``, blended linearly) and its forces split onto them: ``rows``, ``ca`` (row b, weight
-    1 - w), ``cb`` (row b + 1, weight w). False when a position lies off the rows
-    (``0 <= r < n_rows - 1`` fails) or every force is zero (a resting support fault, a wheel
-    off the rail): the group then counts for nothing."""
+def _group_position(force, pos, a, g0, x0, step, rows, ca, cb) -> bool:
+    """The table rows of wheel ``a``'s group of GROUP samples from ``g0`` (row ``floor((pos -
+    x0) / step)``, not clipped; blended linearly) and its forces split onto them: ``rows``,
+    ``ca`` (row b, weight 1 - w), ``cb`` (row b + 1, weight w). False when every force is zero
+    (a resting support fault, a wheel off the rail): the group then counts for nothing."""
     if (
         force[a, g0] == 0.0
         and force[a, g0 + 1] == 0.0
@@ -232,13 +231,23 @@ def _group_rows(force, pos, a, g0, x0, step, n_rows, rows, ca, cb) -> bool:
         return False
     for k in range(GROUP):
         r = (pos[a, g0 + k] - x0) / step
-        if not (0.0 <= r < n_rows - 1):
-            return False
-        b = int(r)
+        b = np.floor(r)
         w = r - b
-        rows[k] = b
+        rows[k] = int(b)
         ca[k] = force[a, g0 + k] * (1.0 - w)
         cb[k] = force[a, g0 + k] * w
+    return True
+
+
+@njit(cache=True, inline="always")
+def _group_rows(force, pos, a, g0, x0, step, n_rows, rows, ca, cb) -> bool:
+    """:func:`_group_position` on one point's table of ``n_rows`` rows: False also when a
+    position lies off them (``0 <= r < n_rows - 1`` fails)."""
+    if not _group_position(force, pos, a, g0, x0, step, rows, ca, cb):
+        return False
+    for k in range(GROUP):
+        if not 0 <= rows[k] < n_rows - 1:
+            return False
     return True
 
 
@@ -278,29 +287,6 @@ def scatter_sensor(table, x0, step, onset, ring, head, force, pos, out):
     head[0] = h
 
 
-@njit(cache=True, inline="always")
-def _group_position(force, pos, a, g0, rel0, step, rows, ca, cb) -> bool:
-    """The unclipped table rows (``floor((pos - rel0) / step)``, blended linearly) of wheel
-    ``a``'s group of GROUP samples from ``g0`` and its forces split onto them, as
-    :func:`_group_rows` but for every point of a table at once (each point's rows are these
-    less its ``bay_rows``); False when every force is zero."""
-    if (
-        force[a, g0] == 0.0
-        and force[a, g0 + 1] == 0.0
-        and force[a, g0 + 2] == 0.0
-        and force[a, g0 + 3] == 0.0
-    ):
-        return False
-    for k in range(GROUP):
-        r = (pos[a, g0 + k] - rel0) / step
-        b = np.floor(r)
-        w = r - b
-        rows[k] = int(b)
-        ca[k] = force[a, g0 + k] * (1.0 - w)
-        cb[k] = force[a, g0 + k] * w
-    return True
-
-
 @njit(cache=True, nogil=True)
 def scatter_poles(head, base, res, lam, rel0, step, bay_rows, ring, pring, state, where, force, pos, out):
     """Advance the points of one sensor table in the pole form (trackside.py, ``form="poles"``)
@@ -313,8 +299,9 @@ def scatter_poles(head, base, res, lam, rel0, step, bay_rows, ring, pring, state
     ``D_r = base[r] + H`` on being ``Re sum_p R_p(r) lam_p^(lag - D_r)``, r the row of wheel k at
     the force's sample: ``(pos - rel0) / step - bay_rows[m]`` (the points of a table lie whole
     bays apart, so the rows and weights of a wheel are computed once for all), rows r, r + 1
-    weighted ``1 - w``, ``w``, each with its own lags. A wheel's group of GROUP samples counts for
-    a point only when all its rows lie on the table (``0 <= r < n_rows - 1``). When the group's
+    weighted ``1 - w``, ``w``, each with its own lags (:func:`_group_position`, once per wheel
+    and group). A wheel's group of GROUP samples counts for a point only when all its rows lie
+    on the table (``0 <= r < n_rows - 1``). When the group's
     rows share one base (the rule: rows are 1.7 cm apart and bases change every few rows), its
     heads are added in one pass and its pole inputs in another; otherwise per sample and row.
 

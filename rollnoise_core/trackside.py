@@ -425,7 +425,6 @@ class _PoleTable:
 
     def __init__(self, arrays: dict, n_lags: int, rel0: float, step: float, phases: int, bays, index):
         g = kernels.GROUP
-        self.n_lags = n_lags
         head = np.asarray(arrays["head"], np.float32)
         self.head = np.ascontiguousarray(np.pad(head, ((0, 0), (3, 3))))  # zero columns around
         self.base = np.ascontiguousarray(arrays["base"], np.int64)
