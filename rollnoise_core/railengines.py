@@ -224,7 +224,7 @@ class HarmonicRail:
             model = own if a == b else models[round(offsets[b] - offsets[a], 9)]
             if model.n_states == 0:
                 continue
-            dly = self.k if a == b else 1
+            dly = self.k  # the tails, own and coupled, are fitted from lag K (railfit.py)
             m = model.harmonic
             col = np.zeros((kernels.N_B, m.size))
             col[kernels.B_L_RE], col[kernels.B_L_IM] = model.pole.real, model.pole.imag

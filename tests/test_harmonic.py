@@ -134,3 +134,55 @@ def test_coupled_wheelsets_share_the_static_rail_deflection():
     other = np.mean([track.receptance(s.track, f0, x - 2.5, x, "discrete")[0].real for x in xi])
     assert other < 0  # lifted
     assert y_two / y_one == pytest.approx(1 + other / own, abs=0.005)
+
+
+def _convolve(tab: np.ndarray, force: np.ndarray, x_m: np.ndarray, d: float) -> np.ndarray:
+    """sum_j F[n - j] h(xi[n - j], j): a moving table (source phases over one bay, linearly
+    interpolated, periodic) along a wheel's forces and track positions."""
+    n_b = tab.shape[0]
+    ph = (x_m / d) % 1.0 * n_b
+    b = np.floor(ph).astype(int)
+    w = ph - b
+    r0, r1 = tab[b % n_b], tab[(b + 1) % n_b]
+    y = np.zeros(force.size)
+    for j in range(tab.shape[1]):
+        y[j:] += (force * ((1 - w) * r0[:, j] + w * r1[:, j]))[: force.size - j]
+    return y
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["soft-300", "stiff-300"])
+def test_coupled_rail_is_the_exact_tables_along_the_forces(name):
+    """A coupled bogie at 300 km/h: the engine's rail displacement at each wheel against the
+    exact moving tables (greens.moving_table, the contact's own and at the other wheel's
+    offset, 64 source phases) convolved with the engine's own forces, within 0.1 dB per
+    1/3-octave band from 100 Hz to 1.6 kHz (above, the reference's 64 phases are too coarse).
+    The couplings' fitted tails start at lag K; fed K - 1 samples early, as they were until
+    this test, they were 0.5-1.2 dB off on soft pads and made this bogie lose contact on stiff
+    pads at 140-180 km/h."""
+    from rollnoise_core import spectra, train
+
+    s = rc.case(name)
+    s = s.replace(train=train.preset("bogie", s.wheel))
+    sim = Simulator(s, seed=2)
+    n = int(1.5 * FS)
+    data = np.concatenate([p.chunk.data for p in sim.spans(n, 8192)], axis=1)
+    c = dict(zip(sim.names, data, strict=True))
+    lags = sim._rail.fit_lags
+    x = sim.x_start - sim.offsets[:, None] + s.speed_mps * np.arange(n)[None, :] / FS
+    centres = spectra.third_octave_centres(100.0, 1600.0)
+    start = int(0.7 * FS)  # after the ramp
+    for a in range(2):
+        y = 0.0
+        for b in range(2):
+            spec = sim._rail._spec(s, round(sim.offsets[b] - sim.offsets[a], 9)).table(lags, 64)
+            tab, _ = greens.moving_table(s.track, spec)
+            y = y + _convolve(tab, c[f"wheelset_{b}/contact_force"], x[b], s.track.spacing_m)
+        got = c[f"wheelset_{a}/rail_displacement"]
+        lv = [
+            spectra.band_levels(
+                *spectra.welch(v[start:] - v[start:].mean(), FS, 4096), centres, "displacement"
+            )
+            for v in (got, y)
+        ]
+        assert np.abs(lv[0] - lv[1]).max() < 0.1, (a, np.round(lv[0] - lv[1], 2))
