@@ -40,9 +40,7 @@ def reach_taper(rel_m: np.ndarray) -> np.ndarray:
     """1 within FAULT_REACH_M - TAPER_M of the fault, falling as cos^2 to 0 at FAULT_REACH_M
     (and beyond): a wheel comes into a fault's reach and leaves it without a step in what it
     feeds and feels (the rows at the reach hold up to 0.1 of the peak, the far waves)."""
-    r = np.abs(np.asarray(rel_m, float))
-    edge = np.clip((r - (FAULT_REACH_M - TAPER_M)) / TAPER_M, 0.0, 1.0)
-    return np.cos(0.5 * np.pi * edge) ** 2
+    return trackside.reach_taper(rel_m, FAULT_REACH_M, TAPER_M)
 
 
 def support_law(tr, dt: float, kind: int = sp.NORMAL, gap_m: float = 0.0, factors=(1.0, 1.0, 1.0)):
@@ -143,8 +141,9 @@ class FaultSet:
         spec = trackside.SensorTableSpec(0.0, fs_hz, n_lags, FAULT_REACH_M)
         table, self.cache_info = trackside.sensor_table(tr, spec, use_cache=use_cache)
         rows, rel = table["rows"], table["rel"]
-        self.truncation = trackside.truncation(rows)  # before the taper: what the reach leaves out
-        rows = rows * reach_taper(rel)[:, None]
+        weight = reach_taper(rel)
+        self.truncation = trackside.truncation(rows, weight)  # where the taper starts
+        rows = rows * weight[:, None]
         step = d / spec.phases
         speed = s.speed_mps if s.kinematics == "moving" else 0.0
         n_f = len(self.supports)

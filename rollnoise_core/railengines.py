@@ -455,6 +455,7 @@ class HarmonicRail:
             "fit_error_db": own.fit_error_db,
             "coupling_reach_m": self.sim.coupling_reach,
             "coupling_left_out": self.left_out,
+            "faults": None if self.faults is None else self.faults.describe(),
             "couplings": {  # by the receiver's position relative to the source [m]
                 f"{sep:g}": {
                     "onset_lag": m.onset,

@@ -55,7 +55,7 @@ from collections import namedtuple
 
 import numpy as np
 
-from . import cache, kernels, options, validate
+from . import cache, kernels, options, sensorreach, validate
 from . import wheel as wheel_mod
 from .chunk import Chunk
 from .contactinput import ROUGHNESS_TAPER, RoughnessInput, behind_samples
@@ -85,7 +85,6 @@ ALL_STEPPED = {"mode": "all", "stepped_share": 1.0}  # stats["wheels"] of wheels
 IR_MAX_ERROR_DB = 0.25
 RUNTIME_FIELDS = ("speed_mps", "roughness_offset_db", "track", "preload_n", "name")
 DEFAULT_RAMP_S = 0.5  # start-up ramp of the roughness and the preloads [s]
-SENSOR_REACH_M = 30.0  # trackside sensors see the wheels within this distance [m]
 _ROWS = ("force", "rail", "wheel", "delta", "position", "rough")  # engine rows per wheelset
 
 WheelArrays = namedtuple("WheelArrays", "modes start rigid_scale")
@@ -301,7 +300,8 @@ class Simulator:
     between wheelsets (docs/engine.md §4.6); coupling_reach_m: couple only wheelsets at most
     this far apart [m], >= 1 (None: the scenario's, whose None is every pair, the reference;
     the largest coupling left out is estimated in ``stats["rail"]["coupling_left_out"]``);
-    sensor_reach_m: the trackside sensors see wheels within this distance [m]; wheels: ``all``
+    sensor_reach_m: the trackside sensors see wheels within this distance [m] (None: from the
+    track's decay, sensorreach.default_reach: 15 m on stiff pads, 44 m on soft); wheels: ``all``
     (every wheelset stepped at every sample) or ``seen`` (a coupling group only while the
     trackside sensors see it, with a warm-up before; otherwise it holds its static
     equilibrium: seenwheels.py); None: the scenario's; sensor_form: the trackside sensors'
@@ -327,7 +327,7 @@ class Simulator:
         engine: str = "harmonic",
         x_start_m: float | None = None,
         coupling: bool = True,
-        sensor_reach_m: float = SENSOR_REACH_M,
+        sensor_reach_m: float | None = None,
         coupling_reach_m: float | None = None,
         wheels: str | None = None,
         sensor_form: str | None = None,
@@ -358,7 +358,11 @@ class Simulator:
         )
         reach = scenario.coupling_reach_m if coupling_reach_m is None else coupling_reach_m
         self.coupling, self.coupling_reach = _coupling_options(coupling, reach)
-        self.sensor_reach = validate.in_range("sensor_reach_m", sensor_reach_m, 2.0, 200.0, "m")
+        self.sensor_reach = (
+            sensorreach.for_scenario(scenario, use_cache)
+            if sensor_reach_m is None
+            else validate.in_range("sensor_reach_m", sensor_reach_m, 2.0, 200.0, "m")
+        )
         self.sensor_form = None if sensor_form is None else validate.choice("sensor_form", sensor_form, FORMS)
         self.wheels = validate.choice("wheels", scenario.wheels if wheels is None else wheels, WHEELS)
         self.threads = options.check("threads", threads)

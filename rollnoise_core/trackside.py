@@ -16,8 +16,12 @@ and never delays it.
   inverse DFT of the periodic track's transfer field, made causal as the engine tables
   (greens.causal_correction). The displacement rows come from one field evaluation by
   reciprocity (``G(x_s, x) = G(x, x_s)``); the shear rows, which are not reciprocal, from one
-  evaluation per source phase. A wheel beyond the reach contributes nothing (the truncation is
-  reported: the largest row at the reach relative to the largest row).
+  evaluation per source phase. The rows taper as cos² to zero over the last
+  ``min(REACH_TAPER_M, reach_m / 2)`` of the reach (:func:`reach_taper`), so that a wheel comes
+  into reach without a step (its preload's, above all); beyond the reach it contributes
+  nothing. The truncation is reported: the largest row from the taper's start on, relative
+  to the largest row (:func:`truncation`). The default reach (sensorreach.py) is where the
+  rows fall to REACH_LEVEL of their largest.
 * **Forms** (``TracksideStage(form=...)``): ``"table"`` scatters each wheel's forces times
   the whole rows (about 2 n_lags multiply-adds per wheel and sample); ``"poles"``
   (:func:`fit_poles`, the default) keeps POLE_HEAD exact lags from each row's onset and
@@ -58,7 +62,7 @@ from .sensors import TracksideSensor
 VERSION = 1
 FORMS = ("poles", "table")  # the forms of the moving-to-fixed transfer (TracksideStage)
 DEFAULT_FORM = "poles"
-POLE_VERSION = 2  # of the fitted pole form (sensor_poles)
+POLE_VERSION = 3  # of the fitted pole form (sensor_poles)
 POLE_HEAD = 48  # exact lags from each row's onset in the pole form
 POLE_ONSET_STEP = 8  # the rows' onsets in the pole form: monotone away from the sensor, multiples of this
 POLE_RANK = 64  # rank of the pole fit (conjugate pairs count twice: about 33 complex poles)
@@ -68,6 +72,7 @@ ONSET_SHARE = 1e-5  # a row's scatter starts where it first exceeds this share o
 DERIV_TAPS = 31  # length of the differentiators
 DERIV_BAND = 0.4  # fraction of the sensor rate up to which they are exact
 DECIM_TAPS = 63  # length of the force decimator
+REACH_TAPER_M = 3.0  # the rows taper to zero over the last this much of the reach [m]
 
 
 @dataclass(frozen=True)
@@ -144,9 +149,23 @@ def sensor_table(tr: track.Track, spec: SensorTableSpec, progress=None, use_cach
     )
 
 
-def truncation(rows: np.ndarray) -> float:
-    """The largest |value| of the first and last rows (at the reach) relative to the table's."""
-    return float(np.abs(rows[[0, -1]]).max() / np.abs(rows).max())
+def reach_taper(distance_m, reach_m: float, taper_m: float) -> np.ndarray:
+    """1 up to ``reach_m - taper_m`` from the point, falling as cos^2 to 0 at ``reach_m`` (and
+    beyond): the weight of each row of a table (or a fault's transfers) by its distance [m]."""
+    edge = np.clip((np.abs(np.asarray(distance_m, float)) - (reach_m - taper_m)) / taper_m, 0.0, 1.0)
+    return np.cos(0.5 * np.pi * edge) ** 2
+
+
+def sensor_taper(rel: np.ndarray, spec: SensorTableSpec) -> np.ndarray:
+    """The weights of the rows ``rel`` of the table of ``spec`` (:func:`reach_taper` over the last
+    ``min(REACH_TAPER_M, reach_m / 2)``)."""
+    return reach_taper(np.asarray(rel) - spec.phase_m, spec.reach_m, min(REACH_TAPER_M, 0.5 * spec.reach_m))
+
+
+def truncation(rows: np.ndarray, weight: np.ndarray) -> float:
+    """The largest |value| of the rows from the taper's start on (their ``weight`` below 1),
+    relative to the table's largest: the level at which the reach truncates."""
+    return float(np.abs(rows[weight < 1.0]).max() / np.abs(rows).max())
 
 
 def fit_poles(
@@ -260,12 +279,12 @@ def _weights(rows: np.ndarray, n_fft: int) -> np.ndarray:
 
 def _pencil(rows: np.ndarray, delay: np.ndarray, rank: int) -> np.ndarray:
     """The shared poles (fit_poles): the row tails from their delays (every 4th row whose tail
-    is at least half the lags), their 40 leading singular vectors (scaled by the singular
+    is at least three quarters of the lags), their 40 leading singular vectors (scaled by the singular
     values), a matrix pencil of ``rank`` on their Hankel matrices stacked (pencil parameter a
     third of the length). Weighting the tails as the residues are weighted gave worse poles."""
     n_rows, n_lags = rows.shape
     use = np.arange(0, n_rows, 4)
-    use = use[delay[use] <= n_lags // 2]
+    use = use[delay[use] <= n_lags // 4]
     n_t = n_lags - int(delay[use].max())
     tails = np.array([rows[r, delay[r] : delay[r] + n_t] for r in use])
     _, sv, vt = np.linalg.svd(tails, full_matrices=False)
@@ -296,7 +315,10 @@ def sensor_poles(tr: track.Track, spec: SensorTableSpec, progress=None, use_cach
         infos.append(info)
         rows = arrays["rows"]
         fitted = fit_poles(rows, POLE_HEAD, POLE_RANK, POLE_ONSET)
-        return fitted | {"rel": arrays["rel"], "truncation": np.array(truncation(rows))}
+        return fitted | {
+            "rel": arrays["rel"],
+            "truncation": np.array(truncation(rows, sensor_taper(arrays["rel"], spec))),
+        }
 
     def check(a):
         n_rows = a["head"].shape[0]
@@ -420,15 +442,17 @@ class _PoleTable:
     """The points of one sensor table in the pole form (:func:`fit_poles`,
     tablekernels.scatter_poles), whole bays apart: the heads, the residues, and per point the
     rings of the heads' future values and of the poles' future inputs and the pole states.
+    ``weight``: each row's taper (:func:`sensor_taper`: the heads and residues scale with it);
     ``bays``: each point's bay index (its rows are the table's less ``bays * phases``);
     ``index``: the points' places in the stage's flat order."""
 
-    def __init__(self, arrays: dict, n_lags: int, rel0: float, step: float, phases: int, bays, index):
+    def __init__(self, arrays: dict, weight, n_lags: int, rel0: float, step: float, phases: int, bays, index):
         g = kernels.GROUP
-        head = np.asarray(arrays["head"], np.float32)
+        w = np.asarray(weight, float)[:, None]
+        head = np.asarray(arrays["head"] * w, np.float32)
         self.head = np.ascontiguousarray(np.pad(head, ((0, 0), (3, 3))))  # zero columns around
         self.base = np.ascontiguousarray(arrays["base"], np.int64)
-        self.res = np.ascontiguousarray(_four_lanes(np.asarray(arrays["res"])), np.float32)
+        self.res = np.ascontiguousarray(_four_lanes(np.asarray(arrays["res"] * w)), np.float32)
         self.lam = np.ascontiguousarray(_four_lanes(np.asarray(arrays["lam"], float)))
         self.rel0, self.step = rel0, step
         self.bay_rows = np.asarray(bays, np.int64) * phases
@@ -517,7 +541,8 @@ class TracksideStage:
                     arrays, info = sensor_table(tr, spec, progress, use_cache)
                     self.builds.append(info)
                     x0 = np.floor(x / d) * d + float(arrays["rel"][0])
-                    units.append(_Point(arrays["rows"], x0, d / spec.phases, index))
+                    rows = arrays["rows"] * sensor_taper(arrays["rel"], spec)[:, None]
+                    units.append(_Point(rows, x0, d / spec.phases, index))
                 else:
                     if spec not in tables:
                         arrays, infos = sensor_poles(tr, spec, progress, use_cache)
@@ -528,7 +553,9 @@ class TracksideStage:
                     errors.append(float(arrays["error"]))
                 if j == 0:
                     self.truncation[s.name] = (
-                        float(arrays["truncation"]) if "truncation" in arrays else truncation(arrays["rows"])
+                        float(arrays["truncation"])
+                        if "truncation" in arrays
+                        else truncation(arrays["rows"], sensor_taper(arrays["rel"], spec))
                     )
             self.n_points.append(len(xs))
             if errors:
@@ -539,8 +566,10 @@ class TracksideStage:
                 lo, hi = round(part * len(points) / n_threads), round((part + 1) * len(points) / n_threads)
                 if hi > lo:
                     bays, index = zip(*points[lo:hi], strict=True)
-                    rel0 = float(arrays["rel"][0])
-                    units.append(_PoleTable(arrays, n_lags, rel0, d / spec.phases, spec.phases, bays, index))
+                    rel0, weight = float(arrays["rel"][0]), sensor_taper(arrays["rel"], spec)
+                    units.append(
+                        _PoleTable(arrays, weight, n_lags, rel0, d / spec.phases, spec.phases, bays, index)
+                    )
         self._n_flat = sum(self.n_points)
         self._batches, self._pool = _split(units, n_threads)
         if self._pool is not None:

@@ -23,7 +23,8 @@ from rollnoise_core.microphone import MicrophonePosition, start_position
 from rollnoise_core.runs import MicrophoneStream
 from rollnoise_core.scenario import from_parameters
 from rollnoise_core.seenwheels import default_x_start
-from rollnoise_core.timedomain import DEFAULT_RAMP_S, SENSOR_REACH_M, Simulator
+from rollnoise_core.sensorreach import for_scenario
+from rollnoise_core.timedomain import DEFAULT_RAMP_S, Simulator
 from rollnoise_ros import preparer
 from rollnoise_ros import topics as T
 from rollnoise_ros.pacing import PACINGS, Pacer, pacing_factor
@@ -235,7 +236,7 @@ class SimulatorRun:
                 p["microphone_x_m"], p["microphone_distance_m"], p["microphone_height_m"]
             )
             sim_kwargs["x_start_m"] = min(
-                default_x_start(scenario, DEFAULT_RAMP_S, SENSOR_REACH_M),
+                default_x_start(scenario, DEFAULT_RAMP_S, for_scenario(scenario)),
                 start_position(scenario, position, p["microphone_window_m"], DEFAULT_RAMP_S),
             )
         self.sim = Simulator(**sim_kwargs)

@@ -25,6 +25,7 @@ LAYERS = {
     "freqdomain decay "
     "radiation section2d",
     "engine": "greens railfit supportloop faultengine railengines contactinput seenwheels trackside "
+    "sensorreach "
     "outputstages span "
     "timedomain "
     "warmup",

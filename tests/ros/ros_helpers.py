@@ -546,12 +546,13 @@ def _direct_microphone_here(case, n_chunks: int, x_m, window_m, rails=2, seed=0,
     from rollnoise_core.microphone import MicrophonePosition, start_position
     from rollnoise_core.runs import MicrophoneStream
     from rollnoise_core.seenwheels import default_x_start
-    from rollnoise_core.timedomain import DEFAULT_RAMP_S, SENSOR_REACH_M, Simulator
+    from rollnoise_core.sensorreach import for_scenario
+    from rollnoise_core.timedomain import DEFAULT_RAMP_S, Simulator
 
     s = sc.case(case)
     pos = MicrophonePosition(x_m)
     x0 = min(
-        default_x_start(s, DEFAULT_RAMP_S, SENSOR_REACH_M), start_position(s, pos, window_m, DEFAULT_RAMP_S)
+        default_x_start(s, DEFAULT_RAMP_S, for_scenario(s)), start_position(s, pos, window_m, DEFAULT_RAMP_S)
     )
     sim = Simulator(s, fs_hz=fs, seed=seed, x_start_m=x0)
     mic = MicrophoneStream(sim, pos, rails, window_m=window_m)
