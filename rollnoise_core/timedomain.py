@@ -227,27 +227,21 @@ def wheelset_rows(eng, n: int, fs: float, p0, masses, seen: SeenWheels | None, o
     ``(P0 - F) / M``; exactly zero motion where a wheelset rests (``seen``) over the stencil."""
     k = LOOKAHEAD
     n_w = eng.shape[1]
-    nq = len(QUANTITIES)
-    data = np.empty((nq * n_w, n))
+    data = np.empty((n_w, len(QUANTITIES), n))
+    for q, row in ((0, 0), (1, 1), (4, 2), (8, 3), (9, 4), (10, 5)):  # every wheelset at once
+        data[:, q] = eng[row, :, k : k + n]
+    data[:, 7] = (np.asarray(p0)[:, None] - data[:, 0]) / np.asarray(masses)[:, None]
     for a in range(n_w):
-        base = a * nq
-        at_rest = seen is not None and not seen.stepped_in(a, out_index - k, out_index + n + k)
-        data[base + 0] = eng[0, a, k : k + n]
-        data[base + 1] = eng[1, a, k : k + n]
-        data[base + 4] = eng[2, a, k : k + n]
-        data[base + 8] = eng[3, a, k : k + n]
-        data[base + 9] = eng[4, a, k : k + n]
-        data[base + 10] = eng[5, a, k : k + n]
-        if at_rest:  # constant rows: no motion
-            data[[base + 2, base + 3, base + 5, base + 6]] = 0.0
-        else:
-            kernels.derivatives(eng[1, a, : n + 2 * k], D1, D2, fs, fs**2, data[base + 2], data[base + 3])
-            kernels.derivatives(eng[2, a, : n + 2 * k], D1, D2, fs, fs**2, data[base + 5], data[base + 6])
-            if seen is not None:  # exactly zero where the whole stencil is at rest
-                rest = seen.at_rest(a, out_index, n, k)
-                data[[base + 2, base + 3, base + 5, base + 6]] *= ~rest
-        data[base + 7] = (p0[a] - data[base + 0]) / masses[a]
-    return data
+        if seen is not None and not seen.stepped_in(a, out_index - k, out_index + n + k):
+            data[a, [2, 3, 5, 6]] = 0.0  # constant rows: no motion
+            continue
+        kernels.derivatives(eng[1, a, : n + 2 * k], D1, D2, fs, fs**2, data[a, 2], data[a, 3])
+        kernels.derivatives(eng[2, a, : n + 2 * k], D1, D2, fs, fs**2, data[a, 5], data[a, 6])
+        if seen is not None:  # exactly zero where the whole stencil is at rest
+            rest = seen.at_rest(a, out_index, n, k)
+            if rest.any():
+                data[a, [2, 3, 5, 6]] *= ~rest
+    return data.reshape(-1, n)
 
 
 def modes_prediction(z: np.ndarray, lo: int, hi: int) -> float:
@@ -278,9 +272,14 @@ def rest_wheel(z: np.ndarray, lo: int, hi: int, params: np.ndarray, state: np.nd
 
 def start_blend(i0: int, n: int, started: np.ndarray, ramp_n: int) -> np.ndarray:
     """The start-up blend of every wheelset at engine samples i0 .. i0 + n - 1, (n_w, n): a
-    raised cosine over ``ramp_n`` samples from the sample each ``started`` at."""
-    t = (np.arange(i0, i0 + n)[None, :] - started[:, None]) / ramp_n
-    return 0.5 - 0.5 * np.cos(np.pi * np.clip(t, 0.0, 1.0))
+    raised cosine over ``ramp_n`` samples from the sample each ``started`` at (exactly 1 once
+    its ramp has ended: only the rows still ramping are evaluated)."""
+    out = np.ones((started.size, n))
+    idx = np.arange(i0, i0 + n)
+    for a in np.flatnonzero(started + ramp_n > i0):
+        t = (idx - started[a]) / ramp_n
+        out[a] = 0.5 - 0.5 * np.cos(np.pi * np.clip(t, 0.0, 1.0))
+    return out
 
 
 class Simulator:
