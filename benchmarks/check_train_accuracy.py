@@ -3,11 +3,13 @@ section of the eight-car train, at 200 km/h over stiff pads, past the sensors of
 examples/eight-car-wild.yaml (an 11-crib WILD site and 4 rail accelerometers).
 
 Fast: the coupling within the bogies (coupling_reach_m 3), only the bogies the sensors see
-(wheels seen), the sensors' pole form. Full: every coupling, every wheelset at every sample,
-the full sensor tables. Same roughness seed, whole passages. Prints, per channel kind, the
-largest 1/3-octave band difference from 100 Hz to 5 kHz over the passage (trackside channels;
-the wheelsets' contact force and rail acceleration while the sensors see them) and the largest
-wheel-load difference relative to the static load at any instant.
+(wheels seen), the sensors' pole form at their default reach. Full: every coupling, every
+wheelset at every sample, the full sensor tables over FULL_REACH_M (where the rows of the
+stiff track have fallen to 1e-4 of their largest). Same roughness seed, the same start, whole
+passages. Prints, per channel kind, the largest 1/3-octave band difference from 100 Hz to
+5 kHz over the passage (trackside channels; the wheelsets' contact force and rail
+acceleration while the sensors see them) and the largest wheel-load difference relative to
+the static load at any instant.
 
 Run: python benchmarks/check_train_accuracy.py
 """
@@ -22,6 +24,7 @@ from rollnoise_core import scenario_file, spectra, train
 from rollnoise_core.timedomain import Simulator
 
 FS = 25600.0
+FULL_REACH_M = 45.0
 CENTRES = spectra.third_octave_centres(100.0, 5000.0)
 
 
@@ -31,11 +34,12 @@ def section(base, n_coaches: int):
     return base.replace(train=train.Train(ws, f"{n_coaches}-car section", 26.4 * n_coaches), defects=())
 
 
-def run(s, **kw):
+def run(s, n=None, **kw):
     sim = Simulator(s, fs_hz=FS, seed=5, **kw)
-    pts = [x for sn in s.sensors for x in (sn.x_m, *(sn.shear_gauges_m or ()))]
-    end = max(pts) + sim.sensor_reach + s.wheelsets[-1].offset_m
-    n = int(np.ceil((end - sim.x_start) / s.speed_mps * FS))
+    if n is None:  # the whole passage
+        pts = [x for sn in s.sensors for x in (sn.x_m, *(sn.shear_gauges_m or ()))]
+        end = max(pts) + sim.sensor_reach + s.wheelsets[-1].offset_m
+        n = int(np.ceil((end - sim.x_start) / s.speed_mps * FS))
     out: dict[str, list] = {}
     for span in sim.spans(n, 4096):
         out.setdefault("", []).append(span.chunk.data)
@@ -49,8 +53,10 @@ def levels(x, fs, kind):
 
 
 def compare(label, s):
-    full_sim, full = run(s, coupling_reach_m=None, wheels="all", sensor_form="table")
-    fast_sim, fast = run(s.replace(coupling_reach_m=3.0, wheels="seen"))
+    every = s.replace(coupling_reach_m=None, wheels="all")  # the scenario's None: every pair
+    full_sim, full = run(every, sensor_form="table", sensor_reach_m=FULL_REACH_M)
+    n = full[""].shape[1]
+    fast_sim, fast = run(s.replace(coupling_reach_m=3.0, wheels="seen"), n, x_start_m=full_sim.x_start)
     worst: dict[str, float] = {}
     for sn in s.sensors:
         key = f"trackside/{sn.name}"
@@ -79,7 +85,12 @@ def compare(label, s):
             start = int(0.5 * FS)  # after the group's own ramp
             d = float(np.max(np.abs(levels(b[start:], FS, kind) - levels(a[start:], FS, kind))))
             worst[f"wheelset {q}"] = max(worst.get(f"wheelset {q}", 0.0), d)
-    print(f"{label}: full {full_sim.stats['rail']['states']} states; largest differences, fast - full:")
+    print(
+        f"{label}: full {full_sim.stats['rail']['states']} states, "
+        f"{full_sim.stats['rail']['coupling_left_out']['pairs']} pairs left out, "
+        f"sensor reach {FULL_REACH_M:g} m; fast reach {fast_sim.sensor_reach:g} m; "
+        "largest differences, fast - full:"
+    )
     for name, d in worst.items():
         unit = "" if name.endswith("[%]") else " dB"
         print(f"  {name:28s} {d:7.3f}{unit}")

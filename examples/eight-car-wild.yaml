@@ -2,14 +2,15 @@
 # site of eleven sleeper cribs with shear gauges and four rail accelerometers. Wheelset 9 (the
 # second axle of the third coach) carries a 40 mm flat: the reference detector is
 # scored over the whole train against the ground truth (docs/defects.md).
-# The rail couples the wheelsets of each bogie (coupling_reach_m: 3; the bogies of a coach and
-# of two coaches are 19 m and 4.9 m apart: docs/engine.md §4.6), and the engine steps a bogie
-# only while the sensors see it (wheels: seen; docs/engine.md §4.8).
+# The rail couples the wheelsets within 10 m (coupling_reach_m: 10): each bogie, and the two
+# bogies either side of a coach junction (4.9 to 9.9 m apart); the bogies of one coach, 16.5 to
+# 21.5 m apart, are left out (docs/engine.md §4.6). The engine steps each such group only while
+# the sensors see it (wheels: seen; docs/engine.md §4.8).
 # Run: rollnoise up --scenario examples/eight-car-wild.yaml
 case: stiff-300
 speed_kmh: 200
 train: eight-car
-coupling_reach_m: 3
+coupling_reach_m: 10
 wheels: seen
 sensors:   # cribs between the supports at 60 d ... 71 d (d = 0.545 m), gauges 20 mm from them
   - {name: crib0, x_m: 32.9725, shear_gauges_m: [32.72, 33.225]}
