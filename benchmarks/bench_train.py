@@ -193,12 +193,18 @@ def whole_train(single_ns: float, seconds: float):
 
 
 def passage_cost(s, **kw) -> tuple[float, float, float, dict]:
-    """One whole passage of ``s`` past its sensors: ns per sample, simulated seconds, the share
-    of the time in the trackside stage, the wheel stats."""
+    """One whole passage of ``s`` past its sensors, from the sample at which the leading
+    wheelset enters the sensors' reach until the last wheelset has left it (the leading
+    bogie's warm-up before it is run but not timed): ns per sample, simulated seconds, the
+    share of the time in the trackside stage, the wheel stats."""
     sim = Simulator(s, fs_hz=FS, seed=0, **kw)
     pts = [x for sn in s.sensors for x in (sn.x_m, *(sn.shear_gauges_m or ()))]
+    first = min(pts) - sim.sensor_reach  # the lead enters the reach
     end = max(pts) + sim.sensor_reach + s.wheelsets[-1].offset_m  # the lead when the last has left
-    n = int(np.ceil((end - sim.x_start) / s.speed_mps * FS))
+    warm = int((first - sim.x_start) / s.speed_mps * FS)
+    n = int(np.ceil((end - first) / s.speed_mps * FS))
+    for _ in sim.spans(warm, CHUNK):
+        pass
     stage = sim.trackside
     push, spent = stage.push, [0.0]
 
@@ -221,7 +227,8 @@ def whole_passages(single_ns: float):
     n_pts = sum(1 + len(sn.shear_gauges_m or ()) for sn in base.sensors)
     print(
         f"\nWhole passages past examples/eight-car-wild.yaml ({len(base.sensors)} sensors, {n_pts} "
-        f"sensor points), coupling within the bogies (3 m), from sample 0 to the last wheel out of reach:"
+        f"sensor points), coupling within {base.coupling_reach_m:g} m, "
+        "from the first wheel into the reach to the last out of it:"
     )
     runs = (
         ("eight-car, wheels seen", base, {}),
