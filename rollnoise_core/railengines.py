@@ -124,7 +124,7 @@ class HarmonicRail:
         self.n_w = len(s.wheelsets)
         self.k = max(8, int(round(HEAD_S * sim.fs)))
         self.fit_lags = max(4 * self.k, int(round(FIT_FACTOR * sim.n_lags)))
-        self.hist = self.k + 1
+        self.hist = self.fit_lags // 4 + 1  # input rings: the longest tail delay (railfit's split) + 1
         self.old = None  # (poles, groups, drop index) of an earlier speed, decaying without input
         self._left_out_key = None  # (track, left-out pairs) of self.left_out
         # phase history of the reference position, extended back at constant speed
@@ -224,7 +224,7 @@ class HarmonicRail:
             model = own if a == b else models[round(offsets[b] - offsets[a], 9)]
             if model.n_states == 0:
                 continue
-            dly = self.k  # the tails, own and coupled, are fitted from lag K (railfit.py)
+            dly = model.tail_lag  # the poles' tail starts at that lag (K, or a coupling's split)
             m = model.harmonic
             col = np.zeros((kernels.N_B, m.size))
             col[kernels.B_L_RE], col[kernels.B_L_IM] = model.pole.real, model.pole.imag

@@ -37,10 +37,12 @@ response at the first lags (the waves need time to get there): its kernel starts
 first lag whose largest value over the source phases exceeds ONSET_SHARE of its peak, and
 at lag GROUP at the earliest (so that a wheel's force reaches another wheel only after the
 group of samples in which it was computed; the largest value dropped is reported). Its head
-is the table over ``fit_bins`` source phases from there to lag K, and its tail is fitted
-from lag K as the contact's own. Where the tail cannot be fitted within the tolerance (far
-wheels: a dispersed, delayed wave train; each harmonic is tried up to the largest state
-count), the head is the whole table up to ``fit_lags`` and there are no poles.
+is the table over ``fit_bins`` source phases from there to its split lag, and its tail is
+fitted from that lag as the contact's own. The split is K, or where the tail from K cannot be
+fitted within the tolerance (far wheels: a dispersed, delayed wave train; each harmonic is
+tried up to the largest state count), 2 K, then 3 K (at most ``fit_lags / 4``): after the
+wave train has passed, what is left decays smoothly. Where no split fits, the head is the
+whole table up to ``fit_lags`` and there are no poles.
 """
 
 from __future__ import annotations
@@ -53,7 +55,7 @@ from . import cache, greens, validate, vectfit
 from . import wheel as wheel_mod
 from .track import Track
 
-VERSION = 6
+VERSION = 7
 FIT_F_LO_HZ = 1.0
 FIT_F_HI = 0.45  # fraction of fs
 ERR_F_LO_HZ = 20.0
@@ -115,11 +117,13 @@ class RailModel:
     """A fitted rail (module docstring). Arrays:
 
     head (rows, H): head table over source phases, lags 0..H-1 (H = K; for an offset receiver
-    zero before its onset, and H = fit_lags when it has no poles); harmonic (n,): harmonic m
-    of each state; pole (n,) complex; weight_residue (n,) complex (w r); errors_db
-    (M+1,): fit error per harmonic (0 for one left out); onset: first lag of an offset
-    receiver's head (0 for the contact's own); dropped: the largest compliance of the lags
-    before the onset [m/N]; spacing_m: sleeper spacing."""
+    zero before its onset, H its split lag, and H = fit_lags when it has no poles); harmonic
+    (n,): harmonic m of each state; pole (n,) complex; weight_residue (n,) complex (w r);
+    errors_db (M+1,): fit error per harmonic (0 for one left out); onset: first lag of an
+    offset receiver's head (0 for the contact's own); dropped: the largest compliance of the
+    lags before the onset [m/N]; spacing_m: sleeper spacing; tail_lag: the lag the poles' tail
+    starts at (K, or an offset receiver's split), so the source's force of that many samples
+    before feeds it."""
 
     spec: RailModelSpec
     head: np.ndarray
@@ -130,6 +134,7 @@ class RailModel:
     onset: int
     dropped: float
     spacing_m: float
+    tail_lag: int
     info: cache.CacheInfo | None = None
 
     @property
@@ -150,7 +155,7 @@ class RailModel:
         evaluation for tests: head rows interpolated, tail from the poles)."""
         xi = np.atleast_1d(np.asarray(xi, float))
         d = self.spacing_m
-        k = self.spec.head_lags
+        k = self.tail_lag
         out = np.zeros((xi.size, n_lags))
         rows = self.head.shape[0]
         pos = (xi / d % 1.0) * rows
@@ -281,31 +286,20 @@ def build(tr: Track, spec: RailModelSpec, progress=None) -> dict:
         return np.maximum(ref[idx], floor)
 
     n_harm = min(spec.max_harmonic, c.shape[0] // 2 - 1) if c.shape[0] > 1 else 0
-    harmonic, pole, wres, errors = [], [], [], np.zeros(spec.max_harmonic + 1)
-    lags = np.arange(spec.fit_lags)
-    for m in range(n_harm + 1):
-        seq = c[m, k - 1 :] if m else c[0, k - 1 :].real
-        seq = seq.copy()
-        seq[0] = 0.0  # index 0 of the basis is lag K - 1, which belongs to the head
-        if m > 0:  # the static load's response at m v/d: the sleeper-passing line of order m
-            w_m = 2 * np.pi * m * spec.speed_mps / (tr.spacing_m * fs)
-            points = ((w_m, abs(np.sum(c_own[m] * np.exp(-1j * w_m * lags)))),)
-        else:  # the static gain
-            points = ((0.0, STATIC_SHARE * abs(c0[0])),)
-        fitted, err = _fit_one(seq[1:], m == 0, ref_at, fs, spec.tol_db, points)
-        errors[m] = err
-        say(0.7 + 0.3 * (m + 1) / (n_harm + 1))
-        if spec.offset_m != 0.0 and err > spec.tol_db:  # no poles: the table is the head
-            head = tab.copy()
-            head[:, :onset] = 0.0
-            harmonic, pole, wres, errors = [], [], [], np.zeros(spec.max_harmonic + 1)
+    splits = [k] if spec.offset_m == 0.0 else [j * k for j in (1, 2, 3) if 4 * j * k <= spec.fit_lags]
+    for split in splits:  # the first split at which every harmonic fits (module docstring)
+        tail = _fit_tail(c, c_own, abs(c0[0]), split, n_harm, spec, tr, ref_at, say)
+        if tail is not None:
+            harmonic, pole, wres, errors = tail
+            if spec.offset_m != 0.0:
+                head = tab[:, : max(split, onset)].copy()
+                head[:, :onset] = 0.0
             break
-        if fitted is None:
-            continue
-        factor = fitted.weights * (1.0 if m == 0 else 2.0)
-        harmonic += [m] * fitted.n_states
-        pole += list(fitted.poles)
-        wres += list(fitted.residues * factor)
+    else:  # no poles: the table is the head
+        split = spec.fit_lags
+        head = tab.copy()
+        head[:, :onset] = 0.0
+        harmonic, pole, wres, errors = [], [], [], np.zeros(spec.max_harmonic + 1)
     return {
         "head": head,
         "harmonic": np.asarray(harmonic, np.int64),
@@ -315,7 +309,39 @@ def build(tr: Track, spec: RailModelSpec, progress=None) -> dict:
         "onset": np.asarray(onset),
         "dropped": np.asarray(dropped),
         "spacing": np.asarray(tr.spacing_m),
+        "tail_lag": np.asarray(split),
     }
+
+
+def _fit_tail(c, c_own, static, k, n_harm, spec, tr, ref_at, say):
+    """The poles of harmonics 0 .. n_harm of the bay-harmonic table ``c`` from lag ``k`` on:
+    (harmonic, pole, weighted residue, error per harmonic), or None when an offset
+    receiver's harmonic cannot be fitted within spec.tol_db (build). ``static``: the
+    contact's own static gain [m/N]."""
+    fs = spec.fs_hz
+    harmonic, pole, wres, errors = [], [], [], np.zeros(spec.max_harmonic + 1)
+    lags = np.arange(spec.fit_lags)
+    for m in range(n_harm + 1):
+        seq = c[m, k - 1 :] if m else c[0, k - 1 :].real
+        seq = seq.copy()
+        seq[0] = 0.0  # index 0 of the basis is lag k - 1, which belongs to the head
+        if m > 0:  # the static load's response at m v/d: the sleeper-passing line of order m
+            w_m = 2 * np.pi * m * spec.speed_mps / (tr.spacing_m * fs)
+            points = ((w_m, abs(np.sum(c_own[m] * np.exp(-1j * w_m * lags)))),)
+        else:  # the static gain
+            points = ((0.0, STATIC_SHARE * static),)
+        fitted, err = _fit_one(seq[1:], m == 0, ref_at, fs, spec.tol_db, points)
+        errors[m] = err
+        say(0.7 + 0.3 * (m + 1) / (n_harm + 1))
+        if spec.offset_m != 0.0 and err > spec.tol_db:
+            return None
+        if fitted is None:
+            continue
+        factor = fitted.weights * (1.0 if m == 0 else 2.0)
+        harmonic += [m] * fitted.n_states
+        pole += list(fitted.poles)
+        wres += list(fitted.residues * factor)
+    return harmonic, pole, wres, errors
 
 
 def rail_model(tr: Track, spec: RailModelSpec, progress=None, use_cache: bool = True) -> RailModel:
@@ -341,5 +367,6 @@ def rail_model(tr: Track, spec: RailModelSpec, progress=None, use_cache: bool = 
         int(a["onset"]),
         float(a["dropped"]),
         float(a["spacing"]),
+        int(a["tail_lag"]),
         info,
     )

@@ -61,17 +61,18 @@ _LONG = pytest.mark.validate  # long: make validate (README, Validation)
 @pytest.mark.slow
 @pytest.mark.parametrize("offset", [2.5, pytest.param(-2.5, marks=_LONG), pytest.param(19.0, marks=_LONG)])
 def test_wheel_to_wheel_kernel_against_the_exact_table(offset):
-    """The coupling of two wheelsets 2.5 m apart (a bogie, both ways: head and poles) and 19 m
-    apart (the bogies of a coach: the table up to fit_lags, no poles) against an exact table
-    160 ms long, relative to the contact's own response; the lags before the onset are dropped
-    and small."""
+    """The coupling of two wheelsets 2.5 m apart (a bogie, both ways: head to K and poles) and
+    19 m apart (the bogies of a coach: the wave train arrives late, so the head runs to a later
+    split and the poles take over from there) against an exact table 160 ms long, relative to
+    the contact's own response; the lags before the onset are dropped and small."""
     s, m = _model("soft-300", offset)
     own = _model("soft-300")[1]
     assert m.onset >= railfit.GROUP and m.dropped < 1e-3 * abs(own.head[:, 0]).max()
+    assert m.n_states > 0 and m.head.shape[1] == m.tail_lag
     if abs(offset) > 10:
-        assert m.n_states == 0 and m.head.shape[1] == m.spec.fit_lags
+        assert m.spec.head_lags < m.tail_lag <= m.spec.fit_lags // 4
     else:
-        assert m.n_states > 0 and m.head.shape[1] == m.spec.head_lags
+        assert m.tail_lag == m.spec.head_lags
     exact = greens.build_table(
         s.track, greens.TableSpec("discrete", s.speed_mps, FS, 4096, 16, n_fft=16384, offset_m=offset)
     )
@@ -151,19 +152,22 @@ def _convolve(tab: np.ndarray, force: np.ndarray, x_m: np.ndarray, d: float) -> 
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", ["soft-300", "stiff-300"])
-def test_coupled_rail_is_the_exact_tables_along_the_forces(name):
-    """A coupled bogie at 300 km/h: the engine's rail displacement at each wheel against the
-    exact moving tables (greens.moving_table, the contact's own and at the other wheel's
-    offset, 64 source phases) convolved with the engine's own forces, within 0.1 dB per
-    1/3-octave band from 100 Hz to 1.6 kHz (above, the reference's 64 phases are too coarse).
-    The couplings' fitted tails start at lag K; fed K - 1 samples early, as they were until
-    this test, they were 0.5-1.2 dB off on soft pads and made this bogie lose contact on stiff
-    pads at 140-180 km/h."""
+@pytest.mark.parametrize(
+    "name, preset", [("soft-300", "bogie"), ("stiff-300", "bogie"), ("soft-300", "coach")]
+)
+def test_coupled_rail_is_the_exact_tables_along_the_forces(name, preset):
+    """A coupled bogie (and a coach, whose bogies 16.5-21.5 m apart have their tails from a
+    later split) at 300 km/h: the engine's rail displacement at each wheel against the exact
+    moving tables (greens.moving_table, the contact's own and at each other wheel's offset, 64
+    source phases) convolved with the engine's own forces, within 0.1 dB per 1/3-octave band
+    from 100 Hz to 1.6 kHz (above, the reference's 64 phases are too coarse). The couplings'
+    fitted tails start at their split lag; fed K - 1 samples early, as they were until this
+    test, they were 0.5-1.2 dB off on soft pads and made a bogie lose contact on stiff pads at
+    140-180 km/h."""
     from rollnoise_core import spectra, train
 
     s = rc.case(name)
-    s = s.replace(train=train.preset("bogie", s.wheel))
+    s = s.replace(train=train.preset(preset, s.wheel))
     sim = Simulator(s, seed=2)
     n = int(1.5 * FS)
     data = np.concatenate([p.chunk.data for p in sim.spans(n, 8192)], axis=1)
@@ -172,9 +176,10 @@ def test_coupled_rail_is_the_exact_tables_along_the_forces(name):
     x = sim.x_start - sim.offsets[:, None] + s.speed_mps * np.arange(n)[None, :] / FS
     centres = spectra.third_octave_centres(100.0, 1600.0)
     start = int(0.7 * FS)  # after the ramp
-    for a in range(2):
+    n_w = len(s.wheelsets)
+    for a in range(n_w):
         y = 0.0
-        for b in range(2):
+        for b in range(n_w):
             spec = sim._rail._spec(s, round(sim.offsets[b] - sim.offsets[a], 9)).table(lags, 64)
             tab, _ = greens.moving_table(s.track, spec)
             y = y + _convolve(tab, c[f"wheelset_{b}/contact_force"], x[b], s.track.spacing_m)
