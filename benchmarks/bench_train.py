@@ -299,9 +299,10 @@ def one_wheel() -> float:
 
 def main(quick: bool):
     repeats = 2 if quick else 5
-    single = one_wheel()
+    before = one_wheel()
     makers = {k: (lambda r, s=s: Simulator(s, fs_hz=FS, seed=r)) for k, s in CONFIGS.items()}
     best = passage_costs(repeats, makers, "coach + 4 sensors")
+    single = min(before, one_wheel())  # before and after the coach: the host's speed drifts
     print(
         f"Coach at 200 km/h over stiff pads, 25.6 kHz, all wheels within reach of the sensors"
         f" ({repeats} passages):"
@@ -312,8 +313,9 @@ def main(quick: bool):
     per_sensor = (best["coach + 4 sensors"] - best["coach"]) / 4
     first = best["coach + 1 sensor"] - best["coach"]
     chains = best["coach + 4 sensors + 4 axle-box chains"] - best["coach + 4 sensors"]
-    print(f"  one wheel in the coach: {wheel:.0f} ns (one wheel alone: {single:.0f} ns)")
-    print(f"  per trackside sensor: {per_sensor:.0f} ns = {per_sensor / wheel:.1%} of one wheel", end="")
+    print(f"  one wheel in the coach: {wheel:.0f} ns = {wheel / single:.2f}x one wheel alone ({single:.0f})")
+    share = per_sensor / single
+    print(f"  per trackside sensor: {per_sensor:.0f} ns = {share:.0%} of one wheel alone", end="")
     print(f" (the first: {first:.0f} ns, incl. the shared force decimation)")
     print(f"  4 axle-box chains at 12.8 kHz: {chains:.0f} ns ({chains / 4:.0f} ns each)")
     whole_passages(single)
