@@ -2,8 +2,8 @@
 section of the eight-car train, at 200 km/h over stiff pads, past the sensors of
 examples/eight-car-wild.yaml (an 11-crib WILD site and 4 rail accelerometers).
 
-Fast: the coupling within the bogies (coupling_reach_m 3), only the bogies the sensors see
-(wheels seen), the sensors' pole form at their default reach. Full: every coupling, every
+Fast: the example's own options (the coupling within 10 m, only the coupling groups the
+sensors see: wheels seen), the sensors' pole form at their default reach. Full: every coupling, every
 wheelset at every sample, the full sensor tables over FULL_REACH_M (where the rows of the
 stiff track have fallen to 1e-4 of their largest). Same roughness seed, the same start, whole
 passages. Prints, per channel kind, the largest 1/3-octave band difference from 100 Hz to
@@ -56,7 +56,7 @@ def compare(label, s):
     every = s.replace(coupling_reach_m=None, wheels="all")  # the scenario's None: every pair
     full_sim, full = run(every, sensor_form="table", sensor_reach_m=FULL_REACH_M)
     n = full[""].shape[1]
-    fast_sim, fast = run(s.replace(coupling_reach_m=3.0, wheels="seen"), n, x_start_m=full_sim.x_start)
+    fast_sim, fast = run(s, n, x_start_m=full_sim.x_start)
     worst: dict[str, float] = {}
     for sn in s.sensors:
         key = f"trackside/{sn.name}"

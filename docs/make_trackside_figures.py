@@ -89,7 +89,7 @@ def passby():
     d = s.track.spacing_m
     x_s = 55.5 * d
     s = s.replace(sensors=(TracksideSensor("midspan", x_s),))
-    sim = Simulator(s, seed=2)
+    sim = Simulator(s, seed=2, sensor_reach_m=30.0)  # the far field is the subject: beyond the default 15 m
     c = streams(sim, (x_s + 30.0 - sim.x_start) / s.speed_mps)["trackside/midspan"]
     x = wheel_position(sim, c) - x_s
     acc = c["rail_acceleration"]
