@@ -30,7 +30,7 @@ import time
 import numpy as np
 
 import rollnoise_core as rc
-from rollnoise_core import defects, fileio, monitoring
+from rollnoise_core import defects, fileio, monitoring, sensorreach
 from rollnoise_core.sensors import Measurement, TracksideSensor
 from rollnoise_core.timedomain import Simulator
 
@@ -43,7 +43,6 @@ GAUGE_INSET_M = 0.02  # gauges this far from the supports
 SITE_BAY = 60  # first instrumented crib starts at this support
 MATCH_S = 0.005
 WILD_FS = 12800.0  # the trackside stage rate: no resampling
-REACH_M = 6.0
 RAMP_S = 0.3
 FS = 25600.0
 QUIET_S = 60.0
@@ -75,8 +74,9 @@ def run_flat(p: dict) -> dict:
     s = base.replace(sensors=sensors, measurements=meas, defects=flats)
     x_site = SITE_BAY * d
     x_end = x_site + CRIBS * d
-    x_start = x_site - REACH_M - v * RAMP_S - 1.0
-    sim = Simulator(s, fs_hz=FS, seed=p["seed"], ramp_s=RAMP_S, sensor_reach_m=REACH_M, x_start_m=x_start)
+    reach = sensorreach.default_reach(s.track)  # the sensors' default (15 m on these stiff pads)
+    x_start = x_site - reach - v * RAMP_S - 1.0
+    sim = Simulator(s, fs_hz=FS, seed=p["seed"], ramp_s=RAMP_S, sensor_reach_m=reach, x_start_m=x_start)
     det = monitoring.WheelFlatDetector(WILD_FS, CRIBS)
     n_total = int(((x_end + 1.0 - x_start) / v) * sim.fs)
     found, events, forces = [], [], []
