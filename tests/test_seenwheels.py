@@ -110,11 +110,13 @@ from rollnoise_core.timedomain import Simulator
 s = from_parameters("stiff-300", speed_kmh=200.0)
 s = s.replace(train=train.preset("coach", s.wheel), coupling_reach_m=3.0, wheels="seen",
               sensors=(TracksideSensor("wild", 33.0, (32.8, 33.1)),))
-sim, h = Simulator(s, seed=4, sensor_reach_m=5.0), hashlib.sha256()
-for span in sim.spans(60000, 3000):
-    h.update(span.chunk.data.tobytes())
-    for c in span.streams.values():
-        h.update(c.data.tobytes())
+h = hashlib.sha256()
+# the seen groups; then every coupling (a coach's far pairs split late) and the tapered default reach
+for sim in (Simulator(s, seed=4, sensor_reach_m=5.0), Simulator(s.replace(coupling_reach_m=None), seed=4)):
+    for span in sim.spans(60000, 3000):
+        h.update(span.chunk.data.tobytes())
+        for c in span.streams.values():
+            h.update(c.data.tobytes())
 print(h.hexdigest())
 """
 
