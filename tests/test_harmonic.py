@@ -152,17 +152,16 @@ def _convolve(tab: np.ndarray, force: np.ndarray, x_m: np.ndarray, d: float) -> 
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize(
-    "name, preset", [("soft-300", "bogie"), ("stiff-300", "bogie"), ("soft-300", "coach")]
-)
+@pytest.mark.parametrize("name, preset", [("stiff-300", "bogie"), ("soft-300", "coach")])
 def test_coupled_rail_is_the_exact_tables_along_the_forces(name, preset):
-    """A coupled bogie (and a coach, whose bogies 16.5-21.5 m apart have their tails from a
-    later split) at 300 km/h: the engine's rail displacement at each wheel against the exact
-    moving tables (greens.moving_table, the contact's own and at each other wheel's offset, 64
-    source phases) convolved with the engine's own forces, within 0.1 dB per 1/3-octave band
-    from 100 Hz to 1.6 kHz (above, the reference's 64 phases are too coarse). The couplings'
-    fitted tails start at their split lag; fed K - 1 samples early, as they were until this
-    test, they were 0.5-1.2 dB off on soft pads and made a bogie lose contact on stiff pads at
+    """A coupled bogie on stiff pads and a coach on soft ones (its wheels 2.5 m apart as in a
+    bogie, and its bogies 16.5-21.5 m apart, whose tails start at a later split) at 300 km/h:
+    the engine's rail displacement at each wheel against the exact moving tables
+    (greens.moving_table, the contact's own and at each other wheel's offset, 64 source
+    phases) convolved with the engine's own forces, within 0.1 dB per 1/3-octave band from
+    100 Hz to 1.6 kHz (above, the reference's 64 phases are too coarse). The couplings' fitted
+    tails start at their split lag; fed K - 1 samples early, as they were until this test,
+    they were 0.5-1.2 dB off on soft pads and made a bogie lose contact on stiff pads at
     140-180 km/h."""
     from rollnoise_core import spectra, train
 
