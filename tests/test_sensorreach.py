@@ -52,7 +52,7 @@ def test_the_default_reach_gives_what_a_long_reach_gives():
             TracksideSensor("crib", 32.9725, shear_gauges_m=(32.72, 33.225)),
         ),
     )
-    long_sim = Simulator(s, seed=3, sensor_reach_m=LONG_REACH_M)
+    long_sim = Simulator(s, seed=3, sensor_reach_m=LONG_REACH_M, sensor_form="table")
     n = int((33.3 + LONG_REACH_M - long_sim.x_start) / s.speed_mps * long_sim.fs) // 8192 * 8192
     _, ref = _passage(s, LONG_REACH_M, long_sim.x_start, n)
     sim, got = _passage(s, None, long_sim.x_start, n)
