@@ -1,5 +1,7 @@
 """The harmonic engine against the table engine and against the exact moving Green's function."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 from td_helpers import W0, band_levels, run
@@ -152,10 +154,10 @@ def _convolve(tab: np.ndarray, force: np.ndarray, x_m: np.ndarray, d: float) -> 
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name, preset", [("stiff-300", "bogie"), ("soft-300", "coach")])
-def test_coupled_rail_is_the_exact_tables_along_the_forces(name, preset):
-    """A coupled bogie on stiff pads and a coach on soft ones (its wheels 2.5 m apart as in a
-    bogie, and its bogies 16.5-21.5 m apart, whose tails start at a later split) at 300 km/h:
+@pytest.mark.parametrize("name, pair_m", [("stiff-300", 2.5), ("soft-300", 19.0)])
+def test_coupled_rail_is_the_exact_tables_along_the_forces(name, pair_m):
+    """Two coupled wheelsets at 300 km/h, 2.5 m apart on stiff pads (a bogie) and 19 m apart on
+    soft ones (a coach's bogies, whose coupling tails start at a later split):
     the engine's rail displacement at each wheel against the exact moving tables
     (greens.moving_table, the contact's own and at each other wheel's offset, 64 source
     phases) convolved with the engine's own forces, within 0.1 dB per 1/3-octave band from
@@ -166,8 +168,12 @@ def test_coupled_rail_is_the_exact_tables_along_the_forces(name, preset):
     from rollnoise_core import spectra, train
 
     s = rc.case(name)
-    s = s.replace(train=train.preset(preset, s.wheel))
+    pair = train.preset("bogie", s.wheel).wheelsets
+    pair = (pair[0], dataclasses.replace(pair[1], offset_m=pair_m))
+    s = s.replace(train=train.Train(pair, f"pair {pair_m:g} m"))
     sim = Simulator(s, seed=2)
+    far = sim.stats["rail"]["couplings"][f"{pair_m:g}"]
+    assert far["states"] > 0 and (far["head_lags"] > sim._rail.k) == (pair_m > 10)  # the split
     n = int(1.5 * FS)
     data = np.concatenate([p.chunk.data for p in sim.spans(n, 8192)], axis=1)
     c = dict(zip(sim.names, data, strict=True))

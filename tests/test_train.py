@@ -67,22 +67,26 @@ def test_unknown_preset_names_the_choices():
 
 @pytest.mark.slow
 @pytest.mark.parametrize(
-    "speed_kmh, layout",
-    [(120.0, "bogie"), (120.0, "coach"), pytest.param(137.0, "bogie", marks=pytest.mark.validate)],
+    "speed_kmh, apart_m",
+    [(120.0, 2.5), (120.0, 19.0), pytest.param(137.0, 2.5, marks=pytest.mark.validate)],
 )
-def test_train_output_does_not_depend_on_chunk_sizes(speed_kmh, layout):
+def test_train_output_does_not_depend_on_chunk_sizes(speed_kmh, apart_m):
     """A bogie at a speed where the trailing wheelset's delay (2.5 m / (v dt)) is a whole number of
-    samples (120 km/h at 12.8 kHz: 960) and one where it is not (137 km/h), and a coach (whose
-    bogies' couplings have their tails from a later split, fed from further back): chunks of
-    1024, of 1, 7, 333, 4093 and one of 12000 samples give the same output bit for bit (at
-    120 km/h the rounding of i0 - delay used to move the trailing wheelset's interpolation by a
-    tap at some chunk starts: 4e-9 N in the leading wheelset's force)."""
-    from rollnoise_core.train import preset
+    samples (120 km/h at 12.8 kHz: 960) and one where it is not (137 km/h), and two wheelsets
+    19 m apart (a coach's bogies: the coupling's tail from a later split, fed from further
+    back): chunks of 1024, of 1, 7, 333, 4093 and one of 12000 samples give the same output bit
+    for bit (at 120 km/h the rounding of i0 - delay used to move the trailing wheelset's
+    interpolation by a tap at some chunk starts: 4e-9 N in the leading wheelset's force)."""
+    import dataclasses
+
+    from rollnoise_core.train import Train, preset
 
     s = rc.case("stiff-300")
-    s = s.replace(speed_mps=speed_kmh / 3.6, train=preset(layout, wheel=s.wheel, preload_n=s.preload_n))
-    if layout == "coach":  # the 16.5-21.5 m couplings: head to a later split, then poles
-        far = Simulator(s, fs_hz=12800.0, seed=3).stats["rail"]["couplings"]["19"]
+    pair = preset("bogie", wheel=s.wheel, preload_n=s.preload_n).wheelsets
+    pair = (pair[0], dataclasses.replace(pair[1], offset_m=apart_m))
+    s = s.replace(speed_mps=speed_kmh / 3.6, train=Train(pair, f"pair {apart_m:g} m"))
+    if apart_m > 10:  # the head to a later split, then poles
+        far = Simulator(s, fs_hz=12800.0, seed=3).stats["rail"]["couplings"][f"{apart_m:g}"]
         assert far["states"] > 0 and far["head_lags"] > round(0.005 * 12800.0)
 
     def run(sizes, n=12000):
