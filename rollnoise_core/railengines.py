@@ -124,7 +124,7 @@ class HarmonicRail:
         self.n_w = len(s.wheelsets)
         self.k = max(8, int(round(HEAD_S * sim.fs)))
         self.fit_lags = max(4 * self.k, int(round(FIT_FACTOR * sim.n_lags)))
-        self.hist = self.fit_lags // 4 + 1  # input rings: the longest tail delay (railfit's split) + 1
+        self.hist = railfit.max_tail_lag(self.fit_lags) + 1  # input rings: the longest tail delay + 1
         self.old = None  # (poles, groups, drop index) of an earlier speed, decaying without input
         self._left_out_key = None  # (track, left-out pairs) of self.left_out
         # phase history of the reference position, extended back at constant speed

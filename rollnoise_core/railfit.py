@@ -286,7 +286,9 @@ def build(tr: Track, spec: RailModelSpec, progress=None) -> dict:
         return np.maximum(ref[idx], floor)
 
     n_harm = min(spec.max_harmonic, c.shape[0] // 2 - 1) if c.shape[0] > 1 else 0
-    splits = [k] if spec.offset_m == 0.0 else [j * k for j in (1, 2, 3) if 4 * j * k <= spec.fit_lags]
+    splits = (
+        [k] if spec.offset_m == 0.0 else [j * k for j in (1, 2, 3) if j * k <= max_tail_lag(spec.fit_lags)]
+    )
     for split in splits:  # the first split at which every harmonic fits (module docstring)
         tail = _fit_tail(c, c_own, abs(c0[0]), split, n_harm, spec, tr, ref_at, say)
         if tail is not None:
@@ -342,6 +344,12 @@ def _fit_tail(c, c_own, static, k, n_harm, spec, tr, ref_at, say):
         pole += list(fitted.poles)
         wres += list(fitted.residues * factor)
     return harmonic, pole, wres, errors
+
+
+def max_tail_lag(fit_lags: int) -> int:
+    """The latest lag a model's tail may start at (an offset receiver's split, build): a quarter
+    of the fit length, so the tail is fitted on at least three quarters of it."""
+    return fit_lags // 4
 
 
 def rail_model(tr: Track, spec: RailModelSpec, progress=None, use_cache: bool = True) -> RailModel:

@@ -50,13 +50,13 @@ def decay(tr: track.Track) -> tuple[np.ndarray, np.ndarray]:
     """Distances from a midspan [m], every d / 4 up to MAX_REACH_M, and the largest |value| over
     the lags of the displacement impulse response there relative to the largest of all."""
     spec = trackside.SensorTableSpec(0.5 * tr.spacing_m, RATE_HZ, LAGS, MAX_REACH_M)
-    f, taper = trackside._frequency_grid(spec)
+    f, taper = trackside.frequency_grid(spec)
     distance = np.arange(0.0, MAX_REACH_M + 1e-9, tr.spacing_m / 4)
     w, _ = track.transfer_field(
         track.periodic_track(tr, f), f, spec.phase_m, spec.phase_m + distance, tr.rail.mass_per_length
     )
     w[:, 0] = w[:, 0].real
-    peak = np.abs(trackside._to_lags(w, taper, spec)).max(axis=1)
+    peak = np.abs(trackside.to_lags(w, taper, spec)).max(axis=1)
     return distance, peak / peak.max()
 
 

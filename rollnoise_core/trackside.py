@@ -93,11 +93,11 @@ class SensorTableSpec:
         return 1 << int(np.ceil(np.log2(max(4 * self.n_lags, int(0.16 * self.fs_hz)))))
 
 
-def _frequency_grid(spec: SensorTableSpec):
+def frequency_grid(spec: SensorTableSpec):
     return greens.frequency_grid(greens.TableSpec("discrete", 0.0, spec.fs_hz, spec.n_lags, n_fft=spec.n_fft))
 
 
-def _to_lags(spectra: np.ndarray, taper: np.ndarray, spec: SensorTableSpec) -> np.ndarray:
+def to_lags(spectra: np.ndarray, taper: np.ndarray, spec: SensorTableSpec) -> np.ndarray:
     """Rows of transfer spectra (n_rows, nf) -> causal impulse responses (n_rows, n_lags)."""
     neg = greens.NEGATIVE_LAGS
     full = np.fft.irfft(spectra * taper, spec.n_fft, axis=1)
@@ -116,7 +116,7 @@ def build_sensor_table(tr: track.Track, spec: SensorTableSpec, progress=None) ->
     n_bays = int(np.ceil(spec.reach_m / d))
     step = d / spec.phases
     rel = np.arange(-n_bays * spec.phases, (n_bays + 1) * spec.phases + 1) * step
-    f, taper = _frequency_grid(spec)
+    f, taper = frequency_grid(spec)
     pt = track.periodic_track(tr, f)
     m = tr.rail.mass_per_length
     rows = np.empty((rel.size, spec.n_lags))
@@ -124,7 +124,7 @@ def build_sensor_table(tr: track.Track, spec: SensorTableSpec, progress=None) ->
         for lo in range(0, rel.size, 256):
             w, _ = track.transfer_field(pt, f, spec.phase_m, rel[lo : lo + 256], m)
             w[:, 0] = w[:, 0].real
-            rows[lo : lo + 256] = _to_lags(w, taper, spec)
+            rows[lo : lo + 256] = to_lags(w, taper, spec)
             say(min(1.0, (lo + 256) / rel.size))
     else:  # shear: per source phase, the sensor seen from every bay of that phase
         for i in range(spec.phases):
@@ -132,7 +132,7 @@ def build_sensor_table(tr: track.Track, spec: SensorTableSpec, progress=None) ->
             src_bay = (np.arange(sel.size) - n_bays) * d  # the bay origin of each source row
             _, q = track.transfer_field(pt, f, i * step, spec.phase_m - src_bay, m)
             q[:, 0] = q[:, 0].real
-            rows[sel] = _to_lags(q, taper, spec)
+            rows[sel] = to_lags(q, taper, spec)
             say((i + 1) / spec.phases)
     return {"rows": rows, "rel": rel}
 
@@ -541,8 +541,8 @@ class TracksideStage:
                     arrays, info = sensor_table(tr, spec, progress, use_cache)
                     self.builds.append(info)
                     x0 = np.floor(x / d) * d + float(arrays["rel"][0])
-                    rows = arrays["rows"] * sensor_taper(arrays["rel"], spec)[:, None]
-                    units.append(_Point(rows, x0, d / spec.phases, index))
+                    weight = sensor_taper(arrays["rel"], spec)
+                    units.append(_Point(arrays["rows"] * weight[:, None], x0, d / spec.phases, index))
                 else:
                     if spec not in tables:
                         arrays, infos = sensor_poles(tr, spec, progress, use_cache)
@@ -555,18 +555,18 @@ class TracksideStage:
                     self.truncation[s.name] = (
                         float(arrays["truncation"])
                         if "truncation" in arrays
-                        else truncation(arrays["rows"], sensor_taper(arrays["rel"], spec))
+                        else truncation(arrays["rows"], weight)
                     )
             self.n_points.append(len(xs))
             if errors:
                 self.fit_error[s.name] = tuple(errors)
         n_threads = validate.integer("threads", threads, 1, 64)
         for spec, (arrays, points) in tables.items():  # each table in n_threads units
+            rel0, weight = float(arrays["rel"][0]), sensor_taper(arrays["rel"], spec)
             for part in range(n_threads):
                 lo, hi = round(part * len(points) / n_threads), round((part + 1) * len(points) / n_threads)
                 if hi > lo:
                     bays, index = zip(*points[lo:hi], strict=True)
-                    rel0, weight = float(arrays["rel"][0]), sensor_taper(arrays["rel"], spec)
                     units.append(
                         _PoleTable(arrays, weight, n_lags, rel0, d / spec.phases, spec.phases, bays, index)
                     )
