@@ -535,6 +535,7 @@ class Monitor:
         self._axle_gaps = 0
         self._axle_end = {}
         self._axle_from = {}  # name -> first sample index read (its ramp passed); -1: at rest
+        self._axle_held = {}  # name -> zeros held back at its end, until a rest is decided
         self.displacements = disp
         self._voids = _Site(disp, self._make_voids) if disp else None
         self._speed = scenario.speed_mps
@@ -609,7 +610,14 @@ class Monitor:
         skip = max(0, math.ceil(round(self.start_s * fs_hz, 6)) - first)
         if skip >= x.size:
             return []
-        first, x, rests = self._moving(name, first + skip, fs_hz, x[skip:])
+        found = []
+        for seg_first, seg, rests in self._moving(name, first + skip, fs_hz, x[skip:]):
+            found += self._read_axle(name, seg_first, fs_hz, seg, rests)
+        return found
+
+    def _read_axle(self, name: str, first: int, fs_hz: float, x: np.ndarray, rests: bool) -> list[Detection]:
+        """Moving samples ``x`` (from ``first``) of one axle-box channel into its detector;
+        ``rests``: the channel comes to rest after them (its detector's run ends)."""
         if x.size == 0:
             if rests:
                 self._corr.pop(name, None)
@@ -629,23 +637,45 @@ class Monitor:
         return found
 
     def _moving(self, name: str, first: int, fs_hz: float, x: np.ndarray):
-        """The part of axle-box samples ``x`` (from ``first``) to read, as (first index, samples,
-        whether the channel comes to rest after them): none while it rests, and after a rest
-        only from ``start_s`` after its first moving sample. Its detector's run ends at a rest
-        (the next one learns its baseline again)."""
-        start = self._axle_from.get(name, 0)
-        moving = np.flatnonzero(x)
-        if start < 0:
-            if moving.size == 0:
-                return first, x[:0], False
-            start = first + int(moving[0]) + math.ceil(round(self.start_s * fs_hz, 6))
-        end = 0 if moving.size == 0 else int(moving[-1]) + 1
-        rests = x.size - end >= REST_SAMPLES
-        if not rests:
-            end = x.size
-        self._axle_from[name] = -1 if rests else start
-        lo = min(max(0, start - first), end)
-        return first + lo, x[lo:end], rests
+        """The parts of axle-box samples ``x`` (from ``first``) to read, as a list of (first
+        index, samples, whether the channel comes to rest after them). A rest is a run of at
+        least REST_SAMPLES exact zeros, or the zeros that follow a rest or that the channel
+        starts with; a shorter run at the end of ``x`` is held back until the next samples
+        decide, so the parts read do not depend on the chunking. Nothing is read while the
+        channel rests, and after a rest only from ``start_s`` after its first moving sample."""
+        held = self._axle_held.get(name, 0)  # zeros held back before ``first``
+        xx = np.concatenate([np.zeros(held), x]) if held else x
+        first -= held
+        start = self._axle_from.get(name)  # first index to read; -1: at rest; None: not seen
+        moving = np.flatnonzero(xx)
+        if start is None:
+            start = -1 if moving.size == 0 or moving[0] > 0 else first
+        ramp = math.ceil(round(self.start_s * fs_hz, 6))
+        parts, lo, hold = [], 0, 0
+
+        def read(hi: int, rests: bool) -> None:
+            nonlocal start
+            if start < 0:
+                start = first + lo + ramp
+            k = min(max(lo, start - first), hi)
+            parts.append((first + k, xx[k:hi], rests))
+
+        bounds = np.concatenate([[-1], moving, [xx.size]])  # the zero runs lie between them
+        gaps = np.flatnonzero(np.diff(bounds) > 1)
+        for r0, r1 in zip((bounds[gaps] + 1).tolist(), bounds[gaps + 1].tolist(), strict=True):
+            if r1 - r0 < REST_SAMPLES and not (r0 == 0 and start < 0):  # not (yet) a rest
+                hold = r1 - r0 if r1 == xx.size else 0
+                continue
+            if r0 > lo:
+                read(r0, True)
+            elif start >= 0:
+                parts.append((first + r0, xx[:0], True))
+            start, lo = -1, r1
+        if lo < xx.size - hold:
+            read(xx.size - hold, False)
+        self._axle_held[name] = hold
+        self._axle_from[name] = start
+        return parts
 
     def push(self, chunk, streams: dict) -> list[Detection]:
         """One simulator step: the engine chunk (``Simulator.step``) and the streams

@@ -275,15 +275,15 @@ def test_bad_monitored_channel_gets_one_line(name, match):
 
 def test_axle_box_channel_at_rest_is_not_read_and_its_detector_starts_after_the_ramp():
     """An axle-box channel as ``wheels: seen`` gives it (exact zeros while the wheelset rests,
-    then its ramp; docs/engine.md §4.8), fed in chunks of 1000: 1 s at rest, a 0.3 s ramp of
-    white noise with a resonance's line at 1.5 kHz, the same with a new line at 1 kHz from 4 s
-    to 6 s, rest again, and the first signal. Exactly one detection, of the new line, in a
-    frame that overlaps it; no restart counted as a gap. (The baseline was learnt at rest
-    before: the resonance's line rose from nothing, at each start.)"""
+    then its ramp; docs/engine.md §4.8): 1 s at rest, a 0.3 s ramp of white noise with a
+    resonance's line at 1.5 kHz, the same with a new line at 1 kHz from 4 s to 6 s, rest again,
+    and the first signal. Exactly one detection, of the new line, in a frame that overlaps it;
+    no restart counted as a gap. The same detection whether it is fed in chunks of 1000, of 37
+    (shorter than a rest's REST_SAMPLES) or whole. (The baseline was learnt at rest before, and
+    with one chunk from the start also after the rest: the resonance's line rose from nothing.)"""
     fs, start = 12800.0, 0.3
     s = rc.case("stiff-300").replace(speed_mps=200 / 3.6)
     name = "wheelset_0/axlebox_acceleration"
-    m = monitoring.Monitor(s, wild=(), axleboxes=(name,), start_s=start)
     rng = np.random.default_rng(5)
     t = np.arange(int(9.0 * fs)) / fs
     x = rng.standard_normal(t.size) + 3.0 * np.sin(2 * np.pi * 1500.0 * t)  # a resonance's line
@@ -291,8 +291,13 @@ def test_axle_box_channel_at_rest_is_not_read_and_its_detector_starts_after_the_
     x += 3.0 * np.sin(2 * np.pi * 1000.0 * t) * ((t >= 4.0) & (t < 6.0))
     x[(t < 1.0) | ((t >= 6.0) & (t < 7.0))] = 0.0
     x[(t >= 7.0) & (t < 7.0 + start)] *= (t[(t >= 7.0) & (t < 7.0 + start)] - 7.0) / start
-    found = [d for i in range(0, t.size, 1000) for d in m.push_channel(name, i, fs, x[i : i + 1000])]
-    assert [d.type for d in found] == ["corrugation"]
-    assert found[0].frequency_hz == pytest.approx(1000.0, rel=0.01)
-    assert 4.0 - 8.0 / s.speed_mps <= found[0].stamp_s < 6.0  # its frame (8 m) overlaps the line
-    assert m.gaps == 0
+    runs = []
+    for chunk in (1000, 37, t.size):
+        m = monitoring.Monitor(s, wild=(), axleboxes=(name,), start_s=start)
+        found = [d for i in range(0, t.size, chunk) for d in m.push_channel(name, i, fs, x[i : i + chunk])]
+        assert [d.type for d in found] == ["corrugation"], chunk
+        assert found[0].frequency_hz == pytest.approx(1000.0, rel=0.01)
+        assert 4.0 - 8.0 / s.speed_mps <= found[0].stamp_s < 6.0  # its frame (8 m) overlaps the line
+        assert m.gaps == 0
+        runs.append([d.to_dict() for d in found])
+    assert runs[1] == runs[0] and runs[2] == runs[0]
