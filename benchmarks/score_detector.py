@@ -5,16 +5,19 @@ Cases (each a parameter dict; :func:`run_case` returns one record, so the same c
 as a sweep, e.g. through dask.distributed, one call per dict):
 
 * ``flat``: one wheelset passes a WILD site of ``CRIBS`` instrumented cribs (wheel load
-  measured at 5 kHz with a 20 N/sqrt(Hz) noise floor per crib) at 80, 160, 300 km/h with a
-  new flat of 0 (defect-free), 20, 40, 60 mm at a random angle; roughness ISO 3095 - 10 dB
-  with a new seed per run. A flat is detected when a detection lies within ``MATCH_S`` of one
-  of its impacts inside the site.
+  measured at the trackside stage's 12.8 kHz with a 20 N/sqrt(Hz) noise floor per crib) at
+  80, 160, 300 km/h with a new flat of 0 (defect-free), 20, 40, 60 mm at a random angle;
+  roughness ISO 3095 - 10 dB with a new seed per run. A flat is detected when a detection
+  lies within ``MATCH_S`` of one of its impacts inside the site.
 * ``corrugation``: one wheelset runs over a 20 m corrugated span (random wavelength 30-100 mm,
   amplitude from ``AMPLITUDES_M``), its axle-box acceleration measured at 12.8 kHz with a
   1e-3 m/s^2/sqrt(Hz) noise floor; detected when a corrugation detection lies inside the span.
 * ``quiet``: defect-free axle-box running, ``QUIET_S`` per run, for the false alarms per hour.
 
 Usage: python benchmarks/score_detector.py [--seeds 50] [--quiet-hours 1] [--json out.json]
+
+The flat detector's ``threshold_sigma`` was chosen on seeds the scores do not use
+(``--first-seed 500 --threshold-sigma K``, docs/defects.md §6).
 """
 
 from __future__ import annotations
@@ -77,7 +80,8 @@ def run_flat(p: dict) -> dict:
     reach = sensorreach.default_reach(s.track)  # the sensors' default (15 m on these stiff pads)
     x_start = x_site - reach - v * RAMP_S - 1.0
     sim = Simulator(s, fs_hz=FS, seed=p["seed"], ramp_s=RAMP_S, sensor_reach_m=reach, x_start_m=x_start)
-    det = monitoring.WheelFlatDetector(WILD_FS, CRIBS)
+    options = {"threshold_sigma": p["threshold_sigma"]} if "threshold_sigma" in p else {}
+    det = monitoring.WheelFlatDetector(WILD_FS, CRIBS, **options)
     n_total = int(((x_end + 1.0 - x_start) / v) * sim.fs)
     found, events, forces = [], [], []
     for span in sim.spans(n_total, 8192):
@@ -157,15 +161,17 @@ def run_case(p: dict) -> dict:
     return run_flat(p) if p["kind"] == "flat" else run_corrugation(p)
 
 
-def cases(seeds: int, quiet_hours: float) -> list[dict]:
+def cases(seeds: int, quiet_hours: float, first_seed: int = 0, threshold_sigma=None) -> list[dict]:
+    """The cases of every class; seeds ``first_seed ...``; ``threshold_sigma``: the flat
+    detector's (None: its default)."""
     out = []
+    flat = {} if threshold_sigma is None else {"threshold_sigma": threshold_sigma}
+    seeds = range(first_seed, first_seed + seeds)
     for v in SPEEDS_KMH:
         for L in FLATS_M:
-            out += [{"kind": "flat", "speed_kmh": v, "flat_m": L, "seed": k} for k in range(seeds)]
+            out += [{"kind": "flat", "speed_kmh": v, "flat_m": L, "seed": k} | flat for k in seeds]
         for a in AMPLITUDES_M:
-            out += [
-                {"kind": "corrugation", "speed_kmh": v, "amplitude_m": a, "seed": k} for k in range(seeds)
-            ]
+            out += [{"kind": "corrugation", "speed_kmh": v, "amplitude_m": a, "seed": k} for k in seeds]
         n_quiet = int(math.ceil(quiet_hours * 3600 / QUIET_S))
         quiet = {"kind": "corrugation", "speed_kmh": v, "amplitude_m": 0.0, "seconds": QUIET_S}
         out += [quiet | {"seed": 1000 + k} for k in range(n_quiet)]
@@ -246,8 +252,10 @@ def main(argv=None) -> int:
     ap.add_argument("--quiet-hours", type=float, default=1.0, dest="quiet_hours")
     ap.add_argument("--json", help="write the records and the summary")
     ap.add_argument("--only", choices=("flat", "corrugation"), help="run one class")
+    ap.add_argument("--first-seed", type=int, default=0, dest="first_seed")
+    ap.add_argument("--threshold-sigma", type=float, dest="threshold_sigma", help="the flat detector's")
     args = ap.parse_args(argv)
-    todo = cases(args.seeds, args.quiet_hours)
+    todo = cases(args.seeds, args.quiet_hours, args.first_seed, args.threshold_sigma)
     if args.only:
         todo = [c for c in todo if c["kind"] == args.only]
     if args.json:

@@ -120,7 +120,7 @@ class WheelFlatDetector:
         fs_hz: float,
         n_channels: int,
         presence_n: float = 20e3,
-        threshold_sigma: float = 8.0,
+        threshold_sigma: float = 6.0,
         min_ratio: float = 1.25,
         history: int = 64,
         hold_s: float = 0.003,
