@@ -66,8 +66,8 @@ BOUNDSCHECK = env -u ROLLNOISE_CACHE NUMBA_BOUNDSCHECK=1 NUMBA_CACHE_DIR=$(abspa
               $(VENV)/bin/pytest -q -p no:cacheprovider -m kernels tests
 test: lint boundscheck
 	cache=$$(mktemp -d /tmp/rollnoise-test-cache-XXXXXX); export ROLLNOISE_CACHE=$$cache; \
-	$(VENV)/bin/pytest -q -n 2 --dist loadfile -m "not serial and not validate" tests \
-	&& $(VENV)/bin/pytest -q -m "serial and not validate" tests; \
+	$(VENV)/bin/pytest -q -n 2 --dist loadfile --durations=12 -m "not serial and not validate" tests \
+	&& $(VENV)/bin/pytest -q --durations=6 -m "serial and not validate" tests; \
 	rc=$$?; rm -rf $$cache; exit $$rc
 
 # the physics checks that need long runs (pyproject.toml's `validate` marker; README, Validation)
