@@ -8,6 +8,7 @@ VENV_ABS = $(abspath $(VENV))
 # bits depend on the thread count (cached fits then repeat bit for bit)
 export OPENBLAS_NUM_THREADS ?= 1
 STAMP  := $(VENV)/.rollnoise-installed
+PKG_STAMP := $(VENV)/.rollnoise-package
 SOURCES := pyproject.toml setup.py setup.cfg package.xml resource/rollnoise_ros \
            $(wildcard ros_exec/*) \
            $(shell find rollnoise_core rollnoise_ros -name '*.py' -o -name '*.csv' -o -name '*.xml' 2>/dev/null)
@@ -62,9 +63,15 @@ figures: $(STAMP)
 # Both parts share one temporary table cache (removed after).
 # (The bounds-checked run beside the parallel part instead of before it was tried: 6:06-6:17
 # for the parallel part against 4:24-5:24, so no gain on 2 cores.)
+# The set-up's steps that do not depend on each other run side by side (make -j2): the
+# bounds-checked kernels (one core; they need the package, not the ROS messages) beside the
+# message builds and the kernels' compilation for the cache; the files they take are those
+# with a `kernels` test (none of them imports the ROS side).
+KERNEL_TESTS := $(shell grep -l 'pytest.mark.kernels' tests/*.py)
 BOUNDSCHECK = env -u ROLLNOISE_CACHE NUMBA_BOUNDSCHECK=1 NUMBA_CACHE_DIR=$(abspath build/numba-boundscheck) \
-              $(VENV)/bin/pytest -q -p no:cacheprovider -m kernels tests
-test: lint boundscheck
+              $(VENV)/bin/pytest -q -p no:cacheprovider -m kernels $(KERNEL_TESTS)
+test:
+	$(MAKE) -j2 lint boundscheck setup
 	cache=$$(mktemp -d /tmp/rollnoise-test-cache-XXXXXX); export ROLLNOISE_CACHE=$$cache; \
 	$(VENV)/bin/pytest -q -n 2 --dist loadfile --durations=12 -m "not serial and not validate" tests \
 	&& $(VENV)/bin/pytest -q --durations=6 -m "serial and not validate" tests; \
@@ -78,10 +85,10 @@ validate: $(STAMP)
 test-fast: $(STAMP)
 	$(VENV)/bin/pytest -q -n 2 -m "not ros and not slow and not serial and not validate" tests
 
-boundscheck: $(STAMP)
+boundscheck: $(PKG_STAMP)
 	$(BOUNDSCHECK)
 
-lint: $(STAMP)
+lint: $(DEPS_STAMP)
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/ruff format --check .
 
@@ -146,9 +153,12 @@ $(JS_STAMP): $(JS_DIR)/package.json $(JS_DIR)/package-lock.json | $(PY)
 # would otherwise still be installed. The kernels are compiled once here, into numba's cache,
 # so that every later process loads the same machine code and all of them agree bit for bit
 # (rollnoise_core/warmup.py); -P: the installed package, not this checkout's copy.
-$(STAMP): $(SOURCES) $(DEPS_STAMP) $(IFACE_STAMP) $(TF_STAMP) $(JS_STAMP) | $(PY)
+$(PKG_STAMP): $(SOURCES) $(DEPS_STAMP) | $(PY)
 	rm -rf build/lib build/bdist.*
 	$(PY) -m pip install -q --no-deps --force-reinstall .
+	touch $@
+
+$(STAMP): $(PKG_STAMP) $(IFACE_STAMP) $(TF_STAMP) $(JS_STAMP)
 	$(PY) -P -m rollnoise_core.warmup
 	touch $@
 
