@@ -65,6 +65,7 @@ fed by chunks: acoustics and monitoring (they take chunks or spectra, never buil
   microphone   virtual microphone: a streaming block, chunks of the rails in, pressure out; WAV
   cnossos      CNOSSOS-EU rolling-noise emission, an independent absolute-level check
   monitoring   the reference detector: wheel flats at a WILD site, corrugation from the axle box
+  rests        where a wheelset's channels rest (wheels: seen), found the same in any chunking
   scoring      detections against the ground truth: hits and false alarms per type
 
 runs and tools: what composes the engine with the stages, and the data tools

@@ -40,15 +40,13 @@ import scipy.ndimage
 import scipy.signal
 
 from . import contact, freqdomain, validate
+from .rests import RestSplitter
 
 DETECTION_TYPES = ("wheel_flat", "corrugation", "voided_sleeper")
 #: Impact impedance [N s/m] of the ballistic flat relation: peak dynamic force per landing
 #: velocity, calibrated on the model (stiff-300 track, 600 kg wheel at 65 kN, 40 mm new flat at
 #: 160 km/h: 0.124 MN s/m; docs/defects.md §5.1) [estimate].
 IMPACT_IMPEDANCE_NSPM = 1.24e5
-#: An axle-box channel this many samples exactly zero at the end of a chunk is at rest: a
-#: wheelset that ``wheels: seen`` holds in its static equilibrium (docs/engine.md §4.8).
-REST_SAMPLES = 64
 
 
 @dataclass(frozen=True)
@@ -505,9 +503,9 @@ class Monitor:
     :class:`CorrugationDetector` for its wheelset (:func:`channel_wheelset`); start_s: axle-box
     samples before this time [s] are skipped (the start-up ramp: the roughness grows during it,
     which a baseline learnt there would mistake for new lines); an axle-box channel at rest
-    (REST_SAMPLES exact zeros: a wheelset held in its static equilibrium outside the sensors'
-    view) is not read, and after it its detector starts afresh, ``start_s`` after the first
-    moving sample (the wheelset's own ramp). Every channel keeps its own rate
+    (:class:`~rollnoise_core.rests.RestSplitter`: a wheelset held in its static equilibrium
+    outside the sensors' view) is not read, and after it its detector starts afresh,
+    ``start_s`` after the first moving sample (the wheelset's own ramp). Every channel keeps its own rate
     and sample index (``first_sample_index`` on the channel's own scale). A gap in a channel's
     indices, or a new rate, restarts its detector from there (counted in :attr:`gaps`).
     :meth:`set_scenario` changes the scenario from a given time: each axle-box detector is
@@ -534,8 +532,7 @@ class Monitor:
         self._corr = {}  # name -> (detector, its scenario, fs)
         self._axle_gaps = 0
         self._axle_end = {}
-        self._axle_from = {}  # name -> first sample index read (its ramp passed); -1: at rest
-        self._axle_held = {}  # name -> zeros held back at its end, until a rest is decided
+        self._rests = {}  # name -> its RestSplitter
         self.displacements = disp
         self._voids = _Site(disp, self._make_voids) if disp else None
         self._speed = scenario.speed_mps
@@ -611,7 +608,10 @@ class Monitor:
         if skip >= x.size:
             return []
         found = []
-        for seg_first, seg, rests in self._moving(name, first + skip, fs_hz, x[skip:]):
+        rest = self._rests.get(name)
+        if rest is None:
+            rest = self._rests[name] = RestSplitter(self.start_s)
+        for seg_first, seg, rests in rest.split(first + skip, fs_hz, x[skip:]):
             found += self._read_axle(name, seg_first, fs_hz, seg, rests)
         return found
 
@@ -635,47 +635,6 @@ class Monitor:
         if rests:
             del self._corr[name]
         return found
-
-    def _moving(self, name: str, first: int, fs_hz: float, x: np.ndarray):
-        """The parts of axle-box samples ``x`` (from ``first``) to read, as a list of (first
-        index, samples, whether the channel comes to rest after them). A rest is a run of at
-        least REST_SAMPLES exact zeros, or the zeros that follow a rest or that the channel
-        starts with; a shorter run at the end of ``x`` is held back until the next samples
-        decide, so the parts read do not depend on the chunking. Nothing is read while the
-        channel rests, and after a rest only from ``start_s`` after its first moving sample."""
-        held = self._axle_held.get(name, 0)  # zeros held back before ``first``
-        xx = np.concatenate([np.zeros(held), x]) if held else x
-        first -= held
-        start = self._axle_from.get(name)  # first index to read; -1: at rest; None: not seen
-        moving = np.flatnonzero(xx)
-        if start is None:
-            start = -1 if moving.size == 0 or moving[0] > 0 else first
-        ramp = math.ceil(round(self.start_s * fs_hz, 6))
-        parts, lo, hold = [], 0, 0
-
-        def read(hi: int, rests: bool) -> None:
-            nonlocal start
-            if start < 0:
-                start = first + lo + ramp
-            k = min(max(lo, start - first), hi)
-            parts.append((first + k, xx[k:hi], rests))
-
-        bounds = np.concatenate([[-1], moving, [xx.size]])  # the zero runs lie between them
-        gaps = np.flatnonzero(np.diff(bounds) > 1)
-        for r0, r1 in zip((bounds[gaps] + 1).tolist(), bounds[gaps + 1].tolist(), strict=True):
-            if r1 - r0 < REST_SAMPLES and not (r0 == 0 and start < 0):  # not (yet) a rest
-                hold = r1 - r0 if r1 == xx.size else 0
-                continue
-            if r0 > lo:
-                read(r0, True)
-            elif start >= 0:
-                parts.append((first + r0, xx[:0], True))
-            start, lo = -1, r1
-        if lo < xx.size - hold:
-            read(xx.size - hold, False)
-        self._axle_held[name] = hold
-        self._axle_from[name] = start
-        return parts
 
     def push(self, chunk, streams: dict) -> list[Detection]:
         """One simulator step: the engine chunk (``Simulator.step``) and the streams

@@ -301,3 +301,34 @@ def test_axle_box_channel_at_rest_is_not_read_and_its_detector_starts_after_the_
         assert m.gaps == 0
         runs.append([d.to_dict() for d in found])
     assert runs[1] == runs[0] and runs[2] == runs[0]
+
+
+def test_rest_splitter_reads_the_same_samples_whatever_the_chunking():
+    """A channel that starts at rest, moves, rests 100 samples, moves with a single zero and a
+    run of 63 zeros in its motion, and rests at the end: every chunking (1, 5, 63, 64, 65,
+    1000 samples, the whole) reads the same samples, and ends a run at the same indices; the
+    moving samples are read from 30 samples (``start_s``) after each start."""
+    from rollnoise_core.rests import RestSplitter
+
+    rng = np.random.default_rng(2)
+    x = rng.standard_normal(3000) + 5.0
+    x[:200] = 0.0  # the channel's start
+    x[900:1000] = 0.0  # a rest
+    x[1500] = 0.0  # zeros inside the motion: read
+    x[2000:2063] = 0.0
+    x[2700:] = 0.0  # rest at the end
+    expect_read = np.zeros(x.size, bool)
+    expect_read[230:900] = True
+    expect_read[1030:2700] = True
+    for chunk in (1, 5, 63, 64, 65, 1000, x.size):
+        split = RestSplitter(start_s=30 / 1000.0)
+        read, ends = np.zeros(x.size, bool), []
+        for i in range(0, x.size, chunk):
+            for first, part, rests in split.split(i, 1000.0, x[i : i + chunk]):
+                assert np.array_equal(part, x[first : first + part.size])
+                assert not read[first : first + part.size].any()  # each sample once
+                read[first : first + part.size] = True
+                if rests:
+                    ends.append(first + part.size)
+        assert np.array_equal(read, expect_read), chunk
+        assert ends == [900, 2700], (chunk, ends)

@@ -29,7 +29,7 @@ LAYERS = {
     "outputstages span "
     "timedomain "
     "warmup",
-    "fed by chunks": "soundpower passby mictable microphone cnossos monitoring voids scoring",
+    "fed by chunks": "soundpower passby mictable microphone cnossos rests monitoring voids scoring",
     "runs and tools": "runs paper sweep sweeprun runwriter manifest scenario_track scenario_file plots cli "
     "cli_acoustics",
 }
