@@ -20,18 +20,21 @@ class RestSplitter:
 
     A rest is a run of at least :data:`REST_SAMPLES` exact zeros, or the zeros that follow a
     rest or that the channel starts with. A shorter run of zeros at the end of a chunk is held
-    back until the next chunk decides whether it is a rest. After a rest the channel is read
-    only from ``start_s`` [s] after its first moving sample (the wheelset's start-up ramp)."""
+    back until the next chunk decides whether it is a rest; if the next chunk does not follow
+    on (a gap in the indices), they are dropped. After a rest the channel is read only from
+    ``start_s`` [s] after its first moving sample (the wheelset's start-up ramp)."""
 
     def __init__(self, start_s: float):
         self.start_s = start_s
         self._start = None  # first sample index to read; -1: at rest; None: nothing seen yet
         self._held = 0  # zeros held back before the next chunk
+        self._next = None  # the index the next chunk should start at
 
     def split(self, first: int, fs_hz: float, x: np.ndarray) -> list[tuple[int, np.ndarray, bool]]:
         """The parts of samples ``x`` (from index ``first``, at ``fs_hz`` [Hz]) to read, as
         (first index, samples, whether the channel comes to rest after them)."""
-        held = self._held
+        held = self._held if first == self._next else 0
+        self._next = first + x.size
         xx = np.concatenate([np.zeros(held), x]) if held else x
         first -= held
         start = self._start

@@ -307,7 +307,8 @@ def test_rest_splitter_reads_the_same_samples_whatever_the_chunking():
     """A channel that starts at rest, moves, rests 100 samples, moves with a single zero and a
     run of 63 zeros in its motion, and rests at the end: every chunking (1, 5, 63, 64, 65,
     1000 samples, the whole) reads the same samples, and ends a run at the same indices; the
-    moving samples are read from 30 samples (``start_s``) after each start."""
+    moving samples are read from 30 samples (``start_s``) after each start. Zeros held back
+    before a gap in the indices are dropped, not read at the new ones."""
     from rollnoise_core.rests import RestSplitter
 
     rng = np.random.default_rng(2)
@@ -332,3 +333,8 @@ def test_rest_splitter_reads_the_same_samples_whatever_the_chunking():
                     ends.append(first + part.size)
         assert np.array_equal(read, expect_read), chunk
         assert ends == [900, 2700], (chunk, ends)
+    split = RestSplitter(start_s=0.0)  # a gap after held zeros: they are not read at new indices
+    assert [(f, p.size, r) for f, p, r in split.split(0, 1000.0, np.r_[np.ones(100), np.zeros(10)])] == [
+        (0, 100, False)
+    ]
+    assert [(f, p.size, r) for f, p, r in split.split(500, 1000.0, np.ones(50))] == [(500, 50, False)]
