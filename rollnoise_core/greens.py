@@ -32,7 +32,7 @@ import numpy as np
 from . import cache, tablekernels, track, validate
 from .track import Track
 
-VERSION = 5
+VERSION = 6  # 6: tables by the complex-array kernel (tablekernels.green_row), other last bits
 SUPPORTS = ("discrete", "continuous")
 TAPER_START = 0.45  # fraction of fs
 DC_PROBE_HZ = 0.02

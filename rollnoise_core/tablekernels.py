@@ -24,32 +24,28 @@ from .kernels import GROUP, _scatter
 
 
 @njit(cache=True, fastmath={"contract"})
-def _green_lag(n, ar, ai, br, bi, cr, ci, pa_r, pa_i, pb_r, pb_i, pc_r, pc_i, fr, fi, gr, gi, dr, di):
-    """One lag of green_row on split real/imaginary arrays: returns sum Re(a pa + b pb + c pc)
-    and advances pa *= f, pb *= g, pc *= d. Summed in order, without reassociation: a
-    vectorised sum gave tables whose last bits depended on whether the process had compiled the
-    kernel or loaded it from numba's cache, and the pole fit built on the table turned that
-    1e-12 into other poles (docs/engine.md §2.1); in order, the build takes twice as long."""
-    acc = 0.0
+def _green_lag(a, b, c, pa, pb, pc, f, g, d, term):
+    """One lag of green_row: returns sum Re(a pa + b pb + c pc) and advances pa *= f, pb *= g,
+    pc *= d (complex arrays, which the compiler vectorises). The terms are summed in four
+    interleaved partial sums in a fixed order, combined as (s0 + s1) + (s2 + s3), without
+    reassociation: a sum the compiler had vectorised by itself gave tables whose last bits
+    depended on whether the process had compiled the kernel or loaded it from numba's cache, and
+    the pole fit built on the table turned that 1e-12 into other poles (docs/engine.md §2.1)."""
+    n = a.size
     for t in range(n):
-        acc += (
-            ar[t] * pa_r[t]
-            - ai[t] * pa_i[t]
-            + br[t] * pb_r[t]
-            - bi[t] * pb_i[t]
-            + cr[t] * pc_r[t]
-            - ci[t] * pc_i[t]
-        )
-        x, y = pa_r[t], pa_i[t]
-        pa_r[t] = x * fr[t] - y * fi[t]
-        pa_i[t] = x * fi[t] + y * fr[t]
-        x, y = pb_r[t], pb_i[t]
-        pb_r[t] = x * gr[t] - y * gi[t]
-        pb_i[t] = x * gi[t] + y * gr[t]
-        x, y = pc_r[t], pc_i[t]
-        pc_r[t] = x * dr[t] - y * di[t]
-        pc_i[t] = x * di[t] + y * dr[t]
-    return acc
+        term[t] = (a[t] * pa[t] + b[t] * pb[t] + c[t] * pc[t]).real
+        pa[t] *= f[t]
+        pb[t] *= g[t]
+        pc[t] *= d[t]
+    s0 = s1 = s2 = s3 = 0.0
+    for t in range(0, n - n % 4, 4):
+        s0 += term[t]
+        s1 += term[t + 1]
+        s2 += term[t + 2]
+        s3 += term[t + 3]
+    for t in range(n - n % 4, n):
+        s0 += term[t]
+    return (s0 + s1) + (s2 + s3)
 
 
 @njit(cache=True, nogil=True)
@@ -66,30 +62,24 @@ def green_row(x0, j0, xi, step, spacing, m_lo, k, amp, p, q, w, rot, out):
     where the receiver passes the source. Releases the GIL (rows are built on threads)."""
     nf = w.size
     n = 2 * nf
-    fr, fi, gr, gi = np.empty(n), np.empty(n), np.empty(n), np.empty(n)  # exp(-+i k step) rot
-    er, ei = np.empty(n), np.empty(n)  # exp(i k d): eta -> eta - d
+    ahead, behind = np.empty(n, np.complex128), np.empty(n, np.complex128)  # exp(-+i k step) rot
+    cross, uncross = np.empty(n, np.complex128), np.empty(n, np.complex128)  # exp(+-i k d)
+    wk = np.empty(n)
     for i in range(2):
         for f in range(nf):
             t = i * nf + f
             e = np.exp(-1j * k[i, f] * step)
-            v, u = e * rot[f], rot[f] / e
-            fr[t], fi[t], gr[t], gi[t] = v.real, v.imag, u.real, u.imag
-            v = np.exp(1j * k[i, f] * spacing)
-            er[t], ei[t] = v.real, v.imag
-    dr, di = np.empty(n), np.empty(n)
-    ar, ai, br, bi, cr, ci = np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n)
-    pa_r, pa_i, pb_r, pb_i, pc_r, pc_i = (
-        np.empty(n),
-        np.empty(n),
-        np.empty(n),
-        np.empty(n),
-        np.empty(n),
-        np.empty(n),
-    )
+            ahead[t], behind[t] = e * rot[f], rot[f] / e
+            cross[t] = np.exp(1j * k[i, f] * spacing)
+            uncross[t] = 1.0 / cross[t]
+            wk[t] = w[f]
+    a, b, c = np.empty(n, np.complex128), np.empty(n, np.complex128), np.empty(n, np.complex128)
+    pa, pb, pc = np.empty(n, np.complex128), np.empty(n, np.complex128), np.empty(n, np.complex128)
+    d = ahead
+    term = np.empty(n)
     for i in range(2):
         for f in range(nf):
-            c = w[f] * amp[i, f]
-            cr[i * nf + f], ci[i * nf + f] = c.real, c.imag
+            c[i * nf + f] = w[f] * amp[i, f]
     bay = -(1 << 62)
     side = 0
     for j in range(out.size):
@@ -104,34 +94,23 @@ def green_row(x0, j0, xi, step, spacing, m_lo, k, amp, p, q, w, rot, out):
                     t = i * nf + f
                     e_j = np.exp(1j * (np.angle(rot[f]) * (j + j0)))
                     kk = k[i, f]
-                    v = np.exp(-1j * kk * eta) * e_j
-                    pa_r[t], pa_i[t] = v.real, v.imag
-                    v = np.exp(-1j * kk * (spacing - eta)) * e_j
-                    pb_r[t], pb_i[t] = v.real, v.imag
-                    v = np.exp(-1j * kk * r) * e_j
-                    pc_r[t], pc_i[t] = v.real, v.imag
-                    dr[t], di[t] = (fr[t], fi[t]) if s > 0 else (gr[t], gi[t])
+                    pa[t] = np.exp(-1j * kk * eta) * e_j
+                    pb[t] = np.exp(-1j * kk * (spacing - eta)) * e_j
+                    pc[t] = np.exp(-1j * kk * r) * e_j
+            d = ahead if s > 0 else behind
         elif m != bay:  # next bay: eta -> eta - d
             for _ in range(m - bay):
                 for t in range(n):
-                    x_, y_ = pa_r[t], pa_i[t]
-                    pa_r[t], pa_i[t] = x_ * er[t] - y_ * ei[t], x_ * ei[t] + y_ * er[t]
-                    x_, y_ = pb_r[t], pb_i[t]
-                    pb_r[t], pb_i[t] = x_ * er[t] + y_ * ei[t], y_ * er[t] - x_ * ei[t]  # / exp(i k d)
-                    dn = er[t] * er[t] + ei[t] * ei[t]
-                    pb_r[t], pb_i[t] = pb_r[t] / dn, pb_i[t] / dn
+                    pa[t] *= cross[t]
+                    pb[t] *= uncross[t]
         if m != bay or s != side:
             for i in range(2):
                 for f in range(nf):
                     t = i * nf + f
-                    v = w[f] * p[m - m_lo, i, f]
-                    ar[t], ai[t] = v.real, v.imag
-                    v = w[f] * q[m - m_lo, i, f]
-                    br[t], bi[t] = v.real, v.imag
+                    a[t] = wk[t] * p[m - m_lo, i, f]
+                    b[t] = wk[t] * q[m - m_lo, i, f]
             bay, side = m, s
-        out[j] = _green_lag(
-            n, ar, ai, br, bi, cr, ci, pa_r, pa_i, pb_r, pb_i, pc_r, pc_i, fr, fi, gr, gi, dr, di
-        )
+        out[j] = _green_lag(a, b, c, pa, pb, pc, ahead, behind, d, term)
 
 
 @njit(cache=True)
