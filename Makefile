@@ -57,8 +57,10 @@ figures: $(STAMP)
 # checking (own numba cache, so that the checked builds never mix with the fast ones; own table
 # cache, since its kernels build tables that differ in the last bits), then the whole suite:
 # everything not marked `serial` on 2 pytest-xdist workers (each with its own ROS domain,
-# tests/ros/ros_helpers.py), then the serial tests alone (stopped and killed processes, the
-# sweep cluster, real-time pacing: pyproject.toml's markers).
+# tests/ros/ros_helpers.py), then the serial tests by themselves (stopped and killed processes,
+# the sweep cluster: pyproject.toml's markers), two at a time, since they mostly wait on their
+# processes (1:17-1:36 in three runs against 2:27 one at a time; none failed), and last the
+# tests of real-time pacing alone.
 # --dist loadfile keeps a module's tests on one worker (they share its module-level runs).
 # Both parts share one temporary table cache (removed after).
 # (The bounds-checked run beside the parallel part instead of before it was tried: 6:06-6:17
@@ -74,7 +76,8 @@ test:
 	$(MAKE) -j2 lint boundscheck setup
 	cache=$$(mktemp -d /tmp/rollnoise-test-cache-XXXXXX); export ROLLNOISE_CACHE=$$cache; \
 	$(VENV)/bin/pytest -q -n 2 --dist loadfile --durations=12 -m "not serial and not validate" tests \
-	&& $(VENV)/bin/pytest -q --durations=6 -m "serial and not validate" tests; \
+	&& $(VENV)/bin/pytest -q -n 2 --dist loadfile --durations=6 -m "serial and not realtime and not validate" tests \
+	&& $(VENV)/bin/pytest -q --durations=3 -m "realtime and not validate" tests; \
 	rc=$$?; rm -rf $$cache; exit $$rc
 
 # the physics checks that need long runs (pyproject.toml's `validate` marker; README, Validation)
