@@ -141,16 +141,19 @@ def test_coupled_wheelsets_share_the_static_rail_deflection():
 
 def _convolve(tab: np.ndarray, force: np.ndarray, x_m: np.ndarray, d: float) -> np.ndarray:
     """sum_j F[n - j] h(xi[n - j], j): a moving table (source phases over one bay, linearly
-    interpolated, periodic) along a wheel's forces and track positions."""
+    interpolated, periodic) along a wheel's forces and track positions. Each source phase's row
+    is convolved (by FFT) with the part of the force that its weight gives it."""
+    from scipy.signal import fftconvolve
+
     n_b = tab.shape[0]
     ph = (x_m / d) % 1.0 * n_b
-    b = np.floor(ph).astype(int)
-    w = ph - b
-    r0, r1 = tab[b % n_b], tab[(b + 1) % n_b]
-    y = np.zeros(force.size)
-    for j in range(tab.shape[1]):
-        y[j:] += (force * ((1 - w) * r0[:, j] + w * r1[:, j]))[: force.size - j]
-    return y
+    b = np.floor(ph).astype(int) % n_b
+    w = ph - np.floor(ph)
+    share = np.zeros((n_b, force.size))
+    at = np.arange(force.size)
+    np.add.at(share, (b, at), force * (1 - w))
+    np.add.at(share, ((b + 1) % n_b, at), force * w)
+    return fftconvolve(share, tab, axes=1)[:, : force.size].sum(axis=0)
 
 
 @pytest.mark.slow

@@ -395,11 +395,11 @@ def test_pole_form_reports_its_fit_error():
     res = fit["res"][:, :n_s].astype(float) + 1j * fit["res"][:, n_s:]
     model = np.zeros_like(rows)
     h = trackside.POLE_HEAD
+    powers = lam ** np.arange(rows.shape[1])[:, None]  # lam_p^j, (n_lags, n_poles)
     for r in range(0, rows.shape[0]):
         b = int(fit["base"][r])
         model[r, b : b + h] = fit["head"][r]
-        j = np.arange(rows.shape[1] - b - h)
-        model[r, b + h :] = (res[r] * lam ** j[:, None]).sum(axis=1).real
+        model[r, b + h :] = (powers[: rows.shape[1] - b - h] @ res[r]).real
     assert np.isclose(np.abs(model - rows).max() / np.abs(rows).max(), errors[0], rtol=1e-6)
     assert np.all(np.abs(lam) < 1)
 
