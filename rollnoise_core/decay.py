@@ -274,14 +274,11 @@ def band_grid(centres_hz, points_per_band: int) -> np.ndarray:
 def band_mean_square(freqs_hz, values, centres_hz) -> np.ndarray:
     """Band average of ``|values|^2`` over each 1/3-octave band (values sampled at ``freqs_hz``
     along the last axis); the square of the band-RMS of ``|values|``. The integration is that
-    of :func:`rollnoise_core.spectra.band_power` (linear in its input, so it is applied as one
-    matrix to every row)."""
+    of :func:`rollnoise_core.spectra.band_power`, row by row."""
     f = np.asarray(freqs_hz, dtype=float)
     v2 = np.abs(np.asarray(values)) ** 2
     lo, hi = spectra.band_edges(centres_hz)
-    unit = np.eye(f.size)
-    weights = np.array([spectra.band_power(f, e, centres_hz) for e in unit]) / (hi - lo)  # (nf, nb)
-    return v2 @ weights
+    return spectra.band_power(f, v2, centres_hz) / (hi - lo)
 
 
 def _weight(freqs_hz, quantity):

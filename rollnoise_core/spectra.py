@@ -64,18 +64,20 @@ def band_edges(centres) -> tuple[np.ndarray, np.ndarray]:
 def band_power(freqs, psd, centres) -> np.ndarray:
     """Integrate a one-sided PSD sampled at ascending ``freqs`` over each 1/3-octave band
     (trapezoidal, the PSD taken piecewise linear; bands partly outside the grid are
-    integrated over their covered part). Returns the band mean squares."""
+    integrated over their covered part). Returns the band mean squares; a ``psd`` of shape
+    (..., nf) gives (..., n_bands), each row integrated alike."""
     f = np.asarray(freqs, dtype=float)
     p = np.asarray(psd, dtype=float)
     lo, hi = band_edges(centres)
-    cum = np.concatenate([[0.0], np.cumsum(0.5 * (p[1:] + p[:-1]) * np.diff(f))])
+    steps = np.cumsum(0.5 * (p[..., 1:] + p[..., :-1]) * np.diff(f), axis=-1)
+    cum = np.concatenate([np.zeros(p.shape[:-1] + (1,)), steps], axis=-1)
 
     def cum_at(x):
         x = np.clip(x, f[0], f[-1])
         i = np.clip(np.searchsorted(f, x, side="right") - 1, 0, f.size - 2)
         t = (x - f[i]) / (f[i + 1] - f[i])
-        pi = p[i] + t * (p[i + 1] - p[i])
-        return cum[i] + 0.5 * (p[i] + pi) * (x - f[i])
+        pi = p[..., i] + t * (p[..., i + 1] - p[..., i])
+        return cum[..., i] + 0.5 * (p[..., i] + pi) * (x - f[i])
 
     return cum_at(hi) - cum_at(lo)
 
