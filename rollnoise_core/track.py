@@ -397,7 +397,7 @@ class PeriodicTrack:
         return total
 
 
-def transfer_field(pt: PeriodicTrack, f: np.ndarray, xi: float, x, mass_per_length: float):
+def transfer_field(pt: PeriodicTrack, f: np.ndarray, xi: float, x, mass_per_length: float, bays=None):
     """Displacement and vertical shear force of the rail at points ``x`` [m] (any sign,
     measured from the support left of the force) per unit force at ``0 <= xi < d``, at the
     frequencies ``f`` [Hz] of ``pt``: ``(w, q)``, each (n_points, nf), [m/N] and [N/N].
@@ -409,7 +409,11 @@ def transfer_field(pt: PeriodicTrack, f: np.ndarray, xi: float, x, mass_per_leng
     free-rail wave in the field follows from its displacement. Q jumps by ``-F`` across a
     downward force F (statically ``Q(x1) - Q(x2)`` is the load between x1 < x2, the quantity
     a wheel-load detector in a sleeper crib measures). Points to the left of the force are
-    evaluated in the mirror image about d/2, where Q changes sign."""
+    evaluated in the mirror image about d/2, where Q changes sign.
+
+    ``bays``: optional dict that keeps :meth:`PeriodicTrack.bay_coefficients` between calls for
+    the same force (keyed by the source phase; recomputed when the points need more bays), for a
+    caller that evaluates one force's field in blocks of points."""
     d = pt.spacing
     x = np.atleast_1d(np.asarray(x, dtype=float))
     nf = pt.mu.shape[1]
@@ -423,7 +427,12 @@ def transfer_field(pt: PeriodicTrack, f: np.ndarray, xi: float, x, mass_per_leng
         xs, src = (x[sel], xi) if side > 0 else (d - x[sel], d - xi)  # mirror: x -> d - x
         m = np.floor(xs / d).astype(int)
         n_bays = int(m.max()) + 1
-        left, right = pt.bay_coefficients(src, n_bays)
+        if bays is None:
+            left, right = pt.bay_coefficients(src, n_bays)
+        else:
+            if src not in bays or bays[src][0].shape[0] < n_bays:
+                bays[src] = pt.bay_coefficients(src, n_bays)
+            left, right = bays[src]
         k, amp = pt.waves.k, pt.waves.amp
         # exponentials per distinct position in the bay and per bay (points on a grid repeat
         # them): exp(-i k eta), exp(-i k (d - eta)), and exp(-i k |x - xi|) = lam^m exp(-i k (eta - xi))

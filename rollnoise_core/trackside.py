@@ -121,8 +121,11 @@ def build_sensor_table(tr: track.Track, spec: SensorTableSpec, progress=None) ->
     m = tr.rail.mass_per_length
     rows = np.empty((rel.size, spec.n_lags))
     if spec.quantity == "displacement":  # by reciprocity: the field of a force at the sensor
+        far = np.array([rel[0], rel[-1]])
+        bays = {}
+        track.transfer_field(pt, f, spec.phase_m, far, m, bays)  # the bay terms of both ends, once
         for lo in range(0, rel.size, 256):
-            w, _ = track.transfer_field(pt, f, spec.phase_m, rel[lo : lo + 256], m)
+            w, _ = track.transfer_field(pt, f, spec.phase_m, rel[lo : lo + 256], m, bays)
             w[:, 0] = w[:, 0].real
             rows[lo : lo + 256] = to_lags(w, taper, spec)
             say(min(1.0, (lo + 256) / rel.size))
