@@ -59,8 +59,8 @@ figures: $(STAMP)
 # everything not marked `serial` on 2 pytest-xdist workers (each with its own ROS domain,
 # tests/ros/ros_helpers.py), then the serial tests by themselves (stopped and killed processes,
 # the sweep cluster: pyproject.toml's markers), two at a time, since they mostly wait on their
-# processes (1:17-1:36 in three runs against 2:27 one at a time; none failed), and last the
-# tests of real-time pacing alone.
+# processes, and last the tests of real-time pacing alone (the 14 on two workers 1:13-1:36 and
+# the 3 alone 0:31-0:35 in three runs, against 2:27-2:35 for all 17 one at a time).
 # --dist loadfile keeps a module's tests on one worker (they share its module-level runs).
 # Both parts share one temporary table cache (removed after).
 # (The bounds-checked run beside the parallel part instead of before it was tried: 6:06-6:17
