@@ -64,6 +64,7 @@ from rollnoise_ros.pacing import PACINGS
 
 PROG = "rollnoise up"
 STOP_TIMEOUT_S = 30.0
+STACK_WAIT_S = 2.0  # for a node that did not stop: how long its stack dump (SIGUSR1) may take
 LINES_KEPT = 2000  # output lines kept per node (for the error report; all are echoed with --verbose)
 
 
@@ -319,14 +320,31 @@ class Child:
             self.p.send_signal(sig)
 
     def wait(self, timeout: float) -> int | None:
+        """The exit code; None if the process had not exited after ``timeout`` [s]: it is then
+        asked for its threads' stacks (SIGUSR1, rollnoise_ros.nodes.base) and killed."""
         try:
             rc = self.p.wait(timeout)
         except subprocess.TimeoutExpired:
+            self.p.send_signal(signal.SIGUSR1)
+            try:
+                self.p.wait(STACK_WAIT_S)  # a node exits at SIGUSR1 only if it has no handler
+            except subprocess.TimeoutExpired:
+                pass
             self.p.kill()
             rc = None
             self.p.wait(10)
         self._t.join(2)
         return rc
+
+    def stuck_at(self) -> str | None:
+        """Where the process's current thread was when it dumped its stacks (the innermost
+        frame of faulthandler's last ``Current thread`` block), or None."""
+        lines = list(self.lines)
+        heads = [i for i, x in enumerate(lines) if x.startswith("Current thread ")]
+        if not heads:
+            return None
+        frame = next((x.strip() for x in lines[heads[-1] + 1 :] if x.strip().startswith("File ")), None)
+        return frame
 
     def last_error(self) -> str | None:
         errs = [x for x in self.lines if " error: " in x or "[ERROR]" in x]
@@ -359,6 +377,9 @@ def failure_line(name: str, rc: int | None, child: Child, out: Path, rcs: dict) 
     err = child.last_error()
     if err and rc is not None and rc > 0:
         text += f" ({err.strip()})"
+    where = child.stuck_at() if rc is None else None
+    if where:
+        text += f" (it was at {where})"
     bag = shlex.quote(str(out))
     if not (out / "metadata.yaml").is_file() or rcs.get("record") != 0:
         return (

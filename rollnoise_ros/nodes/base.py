@@ -39,11 +39,14 @@ so stdout carries only the JSON) and :meth:`RollnoiseNode.write_summary` writes
   Ctrl-C cannot corrupt the output) and returns ``exit_code``.
 
 rclpy's own signal handlers are not installed (they would shut the context down at the first
-SIGINT, before the drain). Import this module only after :func:`rollnoise_ros.rosenv.prepare`.
+SIGINT, before the drain). SIGUSR1 writes the Python stack of every thread to stderr
+(``faulthandler``): a launcher asks for it before it kills a node that did not stop, so that its
+report says where the node was. Import this module only after :func:`rollnoise_ros.rosenv.prepare`.
 """
 
 from __future__ import annotations
 
+import faulthandler
 import importlib
 import os
 import re
@@ -406,6 +409,7 @@ def run(node_class: type[RollnoiseNode], argv=None) -> int:
             node.request_stop()
 
     old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    faulthandler.register(signal.SIGUSR1, all_threads=True)  # the stacks, for a launcher's report
     exit_with_parent()  # after the handlers: the launcher's death stops the node like Ctrl-C
     try:
         try:

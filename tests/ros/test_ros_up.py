@@ -185,3 +185,33 @@ def test_up_over_voided_sleepers_runs_the_void_detector_and_scores_it(tmp_path, 
         >= 2
     )
     assert void["false_alarms"] == 0 and "voided_sleeper: " in up.output()
+
+
+def test_a_node_that_does_not_stop_is_killed_and_the_report_says_where_it_was(tmp_path, procs):
+    """`up` stops its nodes with SIGINT; one still running after the timeout is asked for its
+    stacks (SIGUSR1) and killed, and the one-line report names its innermost frame. A real node
+    writes its stacks on SIGUSR1 and goes on."""
+    import sys
+
+    from rollnoise_ros import up
+
+    stuck = "import faulthandler, signal, time\nfaulthandler.register(signal.SIGUSR1, all_threads=True)\n"
+    stuck += "signal.signal(signal.SIGINT, signal.SIG_IGN)\nprint('ready', flush=True)\ntime.sleep(60)\n"
+    child = up.Child("detector", [sys.executable, "-c", stuck], verbose=False)
+    t0 = time.monotonic()
+    while "ready" not in child.lines and time.monotonic() - t0 < 30:
+        time.sleep(0.05)
+    child.stop()
+    assert child.wait(0.5) is None and not child.running()
+    frame = 'File "<string>", line 5 in <module>'  # the sleep
+    assert child.stuck_at() == frame
+    line = up.failure_line("detector", None, child, tmp_path / "bag", {"record": 0})
+    assert line.startswith(f"detector did not stop and was killed (it was at {frame})")
+
+    node = procs.start(H.node_cmd("spectra"), "spectra")
+    node.wait_for("spectra of", 30)
+    node.p.send_signal(signal.SIGUSR1)
+    node.wait_for(r"Current thread 0x[0-9a-f]+ \(most recent call first\)", 10)
+    assert node.p.poll() is None  # still running
+    node.p.send_signal(signal.SIGINT)
+    assert node.wait(30) == 0
