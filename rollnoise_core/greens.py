@@ -32,7 +32,9 @@ import numpy as np
 from . import cache, tablekernels, track, validate
 from .track import Track
 
-VERSION = 6  # 6: tables by the complex-array kernel (tablekernels.green_row), other last bits
+# 6: tables by the complex-array kernel (tablekernels.green_row); 7: the bay terms by recurrence
+# (track.PeriodicTrack.bay_coefficients); each with other last bits
+VERSION = 7
 SUPPORTS = ("discrete", "continuous")
 TAPER_START = 0.45  # fraction of fs
 DC_PROBE_HZ = 0.02

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import cache, track, trackside
+from . import cache, greens, track, trackside
 from .scenario import Scenario
 from .seenwheels import site_points
 
@@ -33,7 +33,9 @@ VERSION = 1
 def default_reach(tr: track.Track, use_cache: bool = True) -> float:
     """The default reach of the trackside sensors on the track ``tr`` [m] (module docstring);
     the decay is computed once per track and kept in the disk cache."""
-    text = f"sensor-reach v{VERSION}|{REACH_LEVEL!r}|{MAX_REACH_M!r}|{RATE_HZ!r}|{LAGS}|{tr!r}"
+    text = (
+        f"sensor-reach v{VERSION}|{REACH_LEVEL!r}|{MAX_REACH_M!r}|{RATE_HZ!r}|{LAGS}|{tr!r}|{greens.VERSION}"
+    )
     arrays, _ = cache.load_or_build(
         "reach", text, lambda: {"reach_m": np.array(_reach(tr))}, use_cache=use_cache
     )

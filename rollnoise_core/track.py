@@ -362,20 +362,18 @@ class PeriodicTrack:
         lam, mu, a = self.lam, self.mu, self.waves.amp
         left = np.empty((n_bays, 2, lam.shape[1]), complex)
         right = np.empty_like(left)
-        for j in range(2):
-            lsum = c_mirror[0] / (1.0 - lam[j] * mu[0]) + c_mirror[1] / (1.0 - lam[j] * mu[1])
-            for m in range(n_bays):
-                if m > 0:
-                    lsum = lam[j] * lsum + c[0] * mu[0] ** (m - 1) + c[1] * mu[1] ** (m - 1)
-                left[m, j] = -self.ks * a[j] * lsum
-                right[m, j] = (
-                    -self.ks
-                    * a[j]
-                    * (
-                        c[0] * mu[0] ** m / (1.0 - lam[j] * mu[0])
-                        + c[1] * mu[1] ** m / (1.0 - lam[j] * mu[1])
-                    )
-                )
+        den = [(1.0 - lam[j] * mu[0], 1.0 - lam[j] * mu[1]) for j in range(2)]
+        lsum = [c_mirror[0] / den[j][0] + c_mirror[1] / den[j][1] for j in range(2)]
+        gain = [-self.ks * a[j] for j in range(2)]
+        u = [c[0], c[1]]  # c_p mu_p^m, by one multiplication per bay (|mu| < 1)
+        for m in range(n_bays):
+            if m > 0:
+                for j in range(2):
+                    lsum[j] = lam[j] * lsum[j] + u[0] + u[1]  # u: c_p mu_p^(m - 1)
+                u = [u[0] * mu[0], u[1] * mu[1]]
+            for j in range(2):
+                left[m, j] = gain[j] * lsum[j]
+                right[m, j] = gain[j] * (u[0] / den[j][0] + u[1] / den[j][1])
         return left, right
 
     def receptance(self, x_force: float, x_response: float) -> np.ndarray:
