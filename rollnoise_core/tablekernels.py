@@ -64,7 +64,6 @@ def green_row(x0, j0, xi, step, spacing, m_lo, k, amp, p, q, w, rot, out):
     n = 2 * nf
     ahead, behind = np.empty(n, np.complex128), np.empty(n, np.complex128)  # exp(-+i k step) rot
     cross, uncross = np.empty(n, np.complex128), np.empty(n, np.complex128)  # exp(+-i k d)
-    wk = np.empty(n)
     for i in range(2):
         for f in range(nf):
             t = i * nf + f
@@ -72,7 +71,6 @@ def green_row(x0, j0, xi, step, spacing, m_lo, k, amp, p, q, w, rot, out):
             ahead[t], behind[t] = e * rot[f], rot[f] / e
             cross[t] = np.exp(1j * k[i, f] * spacing)
             uncross[t] = 1.0 / cross[t]
-            wk[t] = w[f]
     a, b, c = np.empty(n, np.complex128), np.empty(n, np.complex128), np.empty(n, np.complex128)
     pa, pb, pc = np.empty(n, np.complex128), np.empty(n, np.complex128), np.empty(n, np.complex128)
     d = ahead
@@ -107,8 +105,8 @@ def green_row(x0, j0, xi, step, spacing, m_lo, k, amp, p, q, w, rot, out):
             for i in range(2):
                 for f in range(nf):
                     t = i * nf + f
-                    a[t] = wk[t] * p[m - m_lo, i, f]
-                    b[t] = wk[t] * q[m - m_lo, i, f]
+                    a[t] = w[f] * p[m - m_lo, i, f]
+                    b[t] = w[f] * q[m - m_lo, i, f]
             bay, side = m, s
         out[j] = _green_lag(a, b, c, pa, pb, pc, ahead, behind, d, term)
 
