@@ -337,14 +337,17 @@ class Child:
         return rc
 
     def stuck_at(self) -> str | None:
-        """Where the process's current thread was when it dumped its stacks (the innermost
-        frame of faulthandler's last ``Current thread`` block), or None."""
-        lines = list(self.lines)
-        heads = [i for i, x in enumerate(lines) if x.startswith("Current thread ")]
-        if not heads:
-            return None
-        frame = next((x.strip() for x in lines[heads[-1] + 1 :] if x.strip().startswith("File ")), None)
-        return frame
+        """Where the process's main thread was when it last dumped its stacks: the innermost
+        frame of the faulthandler block (``Thread 0x...`` or ``Current thread 0x...``, most
+        recent call first) whose outermost frame is a module's top level, or None."""
+        blocks = []
+        for line in self.lines:
+            if line.startswith(("Thread 0x", "Current thread 0x")):
+                blocks.append([])
+            elif blocks and line.strip().startswith("File "):
+                blocks[-1].append(line.strip())
+        main = [b for b in blocks if b and b[-1].endswith(" in <module>")]
+        return main[-1][0] if main else None
 
     def last_error(self) -> str | None:
         errs = [x for x in self.lines if " error: " in x or "[ERROR]" in x]

@@ -189,21 +189,24 @@ def test_up_over_voided_sleepers_runs_the_void_detector_and_scores_it(tmp_path, 
 
 def test_a_node_that_does_not_stop_is_killed_and_the_report_says_where_it_was(tmp_path, procs):
     """`up` stops its nodes with SIGINT; one still running after the timeout is asked for its
-    stacks (SIGUSR1) and killed, and the one-line report names its innermost frame. A real node
-    writes its stacks on SIGUSR1 and goes on."""
+    stacks (SIGUSR1) and killed, and the one-line report names its main thread's innermost frame
+    (not another thread's). A real node writes its stacks on SIGUSR1 and goes on."""
     import sys
 
     from rollnoise_ros import up
 
-    stuck = "import faulthandler, signal, time\nfaulthandler.register(signal.SIGUSR1, all_threads=True)\n"
-    stuck += "signal.signal(signal.SIGINT, signal.SIG_IGN)\nprint('ready', flush=True)\ntime.sleep(60)\n"
+    stuck = "import faulthandler, signal, threading, time\n"
+    stuck += "faulthandler.register(signal.SIGUSR1, all_threads=True)\n"
+    stuck += "signal.signal(signal.SIGINT, signal.SIG_IGN)\n"
+    stuck += "threading.Thread(target=time.sleep, args=(60,), daemon=True).start()\n"  # not reported
+    stuck += "print('ready', flush=True)\ntime.sleep(60)\n"
     child = up.Child("detector", [sys.executable, "-c", stuck], verbose=False)
     t0 = time.monotonic()
     while "ready" not in child.lines and time.monotonic() - t0 < 30:
         time.sleep(0.05)
     child.stop()
     assert child.wait(0.5) is None and not child.running()
-    frame = 'File "<string>", line 5 in <module>'  # the sleep
+    frame = 'File "<string>", line 6 in <module>'  # the main thread's sleep
     assert child.stuck_at() == frame
     line = up.failure_line("detector", None, child, tmp_path / "bag", {"record": 0})
     assert line.startswith(f"detector did not stop and was killed (it was at {frame})")
