@@ -14,10 +14,9 @@ if "ROLLNOISE_CACHE" not in os.environ:  # the workers inherit the controller's
 
 import pytest  # noqa: E402
 
-#: modules that `make test` runs by themselves, after the parallel part (two at a time; the
-#: real-time ones alone): they stop or kill processes or measure how a consumer keeps up, so a
-#: CPU-bound neighbour changes them (the sweep tests that start a dask cluster are marked serial
-#: one by one in tests/test_sweep.py)
+#: modules that `make test` runs alone, after the parallel part: they stop or kill processes or
+#: measure how a consumer keeps up, so a loaded neighbour changes them (the sweep tests that start
+#: a dask cluster are marked serial one by one in tests/test_sweep.py)
 SERIAL_MODULES = {"test_ros_backlog.py", "test_ros_kills.py", "test_ros_fuzz.py"}
 
 
