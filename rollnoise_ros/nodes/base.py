@@ -136,7 +136,8 @@ class RollnoiseNode(Node):
         raise NotImplementedError
 
     def request_stop(self) -> None:
-        """SIGINT/SIGTERM arrived (called from the signal handler)."""
+        """SIGINT/SIGTERM arrived (called from the signal handler: take no lock here, since the
+        handler may have interrupted the lock's holder)."""
 
     def make_executor(self):
         """The executor to spin with; None = a SingleThreadedExecutor."""

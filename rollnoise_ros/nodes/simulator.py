@@ -307,6 +307,13 @@ class SimulatorNode(RollnoiseNode):
 
     # ------------------------------------------------------------------ reporting
     def request_stop(self):
+        """SIGINT/SIGTERM (called from the signal handler): stop the stream. The handler may have
+        interrupted this thread inside the stop event's or the change scheduler's lock (a
+        simulator that outlived its launcher hung there), so the locked work runs on a thread of
+        its own."""
+        threading.Thread(target=self._stop_now, name="stop", daemon=True).start()
+
+    def _stop_now(self):
         self._stop.set()
         self.sim_run.changes.stop()
 
