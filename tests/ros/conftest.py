@@ -56,6 +56,9 @@ def procs():
     yield started
     for p in started:
         p.kill()
+        # pytest shows this only for a failed test: what every process of it said last
+        print(f"--- {p.name} (pid {p.p.pid}, exit {p.p.returncode}), its last 80 lines:")
+        print("\n".join(p.lines[-80:]))
 
 
 def pytest_report_header(config):

@@ -62,6 +62,7 @@ def test_stopped_consumers_report_what_they_lost(tmp_path, procs):
         resumed, resumed_wall = time.monotonic(), time.time()
         rn.spin_until(lambda: up.p.poll() is not None, 90, "the end of the run")  # diagnostics meanwhile
     rc = up.wait(30)
+    assert summary.is_file(), up.output()[-4000:]  # no summary: the run's own report says why
     s = json.loads(summary.read_text())
     lost_any = s["lost_chunks"] or s["record_lost_messages"] or s["spectra_lost_chunks"]
     assert rc == (1 if lost_any else 0), up.output()  # losses make the run fail

@@ -181,22 +181,26 @@ def test_sigkill_replay_during_a_replay_run(tmp_path, procs):
 
     sample = Path(__file__).resolve().parents[2] / "bags" / "sample"
     out = tmp_path / "rec"
+    topic = "/rollnoise/wheelset_0/rail_acceleration"
     rec = procs.start(H.node_cmd("record", output=str(out), discover_period=0.2), "record")
     rec.wait_for("recording to", 30)
-    rep = procs.start(H.node_cmd("replay", bag=str(sample), wait_for_subscribers=1), "replay")
-    rec.wait_for(r"recording /rollnoise/wheelset_0/rail_acceleration", 30)
-    time.sleep(1.5)
-    gone = [rep.p.pid, *descendants(rep.p.pid)]
-    t_kill = time.time_ns()
-    os.kill(rep.p.pid, signal.SIGKILL)
+    with H.RosNode("test_replay_kill") as rn:  # sees what replay publishes, beside the recorder
+        seen = H.ChunkCollector(rn.node, [topic], scenario=False)
+        rep = procs.start(H.node_cmd("replay", bag=str(sample), wait_for_subscribers=1), "replay")
+        rec.wait_for(rf"recording {topic}", 30)
+        # killed after 20 chunks were seen (not after a fixed time: a loaded host starts it late)
+        rn.spin_until(lambda: seen.count(topic) >= 20, 30, "20 replayed chunks")
+        gone = [rep.p.pid, *descendants(rep.p.pid)]
+        t_kill = time.time_ns()
+        os.kill(rep.p.pid, signal.SIGKILL)
     assert rep.wait(10) == -signal.SIGKILL
     time.sleep(0.5)
     rec.signal(signal.SIGINT)
     assert rec.wait(30) == 0, rec.output()
     assert wait_gone(gone) == []
     r = open_bag(out)
-    n = r.topics["/rollnoise/wheelset_0/rail_acceleration"].message_count
+    n = r.topics[topic].message_count
     assert 10 < n < 100  # the sample bag has 100 chunks per topic: replay died midway
-    last_log = max(m.log_time_ns for m in r.messages(["/rollnoise/wheelset_0/rail_acceleration"]))
+    last_log = max(m.log_time_ns for m in r.messages([topic]))
     print(f"SIGKILL replay: last message recorded {(t_kill - last_log) / 1e9:.3f} s before the kill")
     assert (t_kill - last_log) / 1e9 <= 0.5
