@@ -57,12 +57,15 @@ figures: $(STAMP)
 # checking (own numba cache, so that the checked builds never mix with the fast ones; own table
 # cache, since its kernels build tables that differ in the last bits), then the whole suite:
 # everything not marked `serial` on 2 pytest-xdist workers (each with its own ROS domain,
-# tests/ros/ros_helpers.py), then the serial tests alone (stopped and killed processes, the
-# sweep cluster, real-time pacing: pyproject.toml's markers). (Two at a time, with the real-time
-# ones alone after them, was tried: 1:10-1:36 plus 0:17-0:36 against 2:27-2:35, but on a slow
-# host two of the kill tests failed beside the fuzz test: a simulator still running 30 s after
-# its launcher's SIGKILL, and a replay that published 9 chunks in 1.5 s.)
-# --dist loadfile keeps a module's tests on one worker (they share its module-level runs).
+# tests/ros/ros_helpers.py), then the serial tests by themselves (stopped and killed processes,
+# the sweep cluster: pyproject.toml's markers), two at a time, since they mostly wait on their
+# processes, and last the tests of real-time pacing alone. (Two at a time was withdrawn once: on
+# a slow host two kill tests failed, a simulator that outlived its launcher's SIGKILL, which was
+# a deadlock in its signal handler, since fixed, and a replay killed after a fixed 1.5 s that had
+# published only 9 chunks by then, a test now waiting for 20 chunks seen.)
+# --dist loadfile keeps a module's tests on one worker (they share its module-level runs);
+# --no-loadscope-reorder keeps the collection order, longest modules first (tests/conftest.py),
+# instead of xdist's order by number of tests.
 # Both parts share one temporary table cache (removed after).
 # (The bounds-checked run beside the parallel part instead of before it was tried: 6:06-6:17
 # for the parallel part against 4:24-5:24, so no gain on 2 cores.)
@@ -76,8 +79,9 @@ BOUNDSCHECK = env -u ROLLNOISE_CACHE NUMBA_BOUNDSCHECK=1 NUMBA_CACHE_DIR=$(abspa
 test:
 	$(MAKE) -j2 lint boundscheck setup
 	cache=$$(mktemp -d /tmp/rollnoise-test-cache-XXXXXX); export ROLLNOISE_CACHE=$$cache; \
-	$(VENV)/bin/pytest -q -n 2 --dist loadfile --durations=12 -m "not serial and not validate" tests \
-	&& $(VENV)/bin/pytest -q --durations=6 -m "serial and not validate" tests; \
+	$(VENV)/bin/pytest -q -n 2 --dist loadfile --no-loadscope-reorder --durations=12 -m "not serial and not validate" tests \
+	&& $(VENV)/bin/pytest -q -n 2 --dist loadfile --no-loadscope-reorder --durations=6 -m "serial and not realtime and not validate" tests \
+	&& $(VENV)/bin/pytest -q --durations=3 -m "realtime and not validate" tests; \
 	rc=$$?; rm -rf $$cache; exit $$rc
 
 # the physics checks that need long runs (pyproject.toml's `validate` marker; README, Validation)
