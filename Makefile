@@ -112,10 +112,9 @@ $(PY):
 
 # Third-party dependencies (incl. dask and pyarrow for sweeps, the ROS wheels and the interface build set).
 # Installing `.` here also pulls the project's own dependencies; the project
-# itself is (re)installed by $(STAMP) below. --no-compile: no byte-compiling of every installed
-# module (44 s -> 22 s here); the modules a process imports are compiled then, once.
+# itself is (re)installed by $(STAMP) below.
 $(DEPS_STAMP): pyproject.toml | $(PY)
-	$(PY) -m pip install -q --no-compile '.[test,sweep,ros,ros-build]'
+	$(PY) -m pip install -q '.[test,sweep,ros,ros-build]'
 	touch $@
 
 # rosidl build of the message package into the venv prefix (docs/ROS.md, "A. PyPI virtual environment", step 2).
