@@ -9,6 +9,11 @@ interleaved chunk by chunk over repeated passages so that load on the shared mac
 alike (minimum per configuration). The cost of the sensor is the difference to the coach
 without sensors; one wheel alone is a single wheelset's Simulator.
 
+Then the pole form's kernel alone (tablekernels.scatter_poles on the sensor's own fitted
+table): the coach's four wheels crossing the 8.5 m where all are within the sensor's reach at
+200 km/h, with forces (the whole kernel) and with zero forces (every wheel's group skipped: the
+pole updates, the rings and the output only, the part that does not depend on the wheels).
+
 Run: python benchmarks/bench_sensor.py [--quick]
 """
 
@@ -16,9 +21,12 @@ from __future__ import annotations
 
 import os
 import sys
+import time
 from pathlib import Path
 
-from rollnoise_core import trackside
+import numpy as np
+
+from rollnoise_core import tablekernels, trackside
 from rollnoise_core.sensors import TracksideSensor
 from rollnoise_core.timedomain import Simulator
 
@@ -26,6 +34,29 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))  # the shared timing of
 from bench_train import FS, coach, one_wheel, passage_costs  # noqa: E402
 
 SENSOR = TracksideSensor("midspan", 30.2475)
+AXLES_M = np.array([0.0, 2.5, 19.0, 21.5])  # the coach's wheelsets behind the first
+
+
+def kernel_alone(repeats: int) -> tuple[float, float, int, float]:
+    """ns per sensor sample of the pole kernel with the coach's four wheels in reach, and with
+    zero forces; the number of complex poles; engine samples per sensor sample."""
+    sim = Simulator(coach((SENSOR,)), fs_hz=FS, seed=0, sensor_form="poles")
+    unit = sim.trackside._batches[0][0]
+    fs, v, reach = sim.trackside.fs, 200.0 / 3.6, sim.sensor_reach
+    n = int((2 * reach - AXLES_M[-1]) / v * fs) // tablekernels.GROUP * tablekernels.GROUP
+    front = SENSOR.x_m - reach + AXLES_M[-1] + v * np.arange(n) / fs  # the last wheel enters at 0
+    pos = np.ascontiguousarray(front[None, :] - AXLES_M[:, None])
+    rng = np.random.default_rng(0)
+    loaded = np.ascontiguousarray(7.0e4 + 2.0e3 * rng.standard_normal(pos.shape))
+    out = np.empty((len(unit.index), n))
+    best = {}
+    for name, force in (("wheels", loaded), ("zero", np.zeros_like(loaded))) * repeats:
+        arrays = [a.copy() for a in (unit.ring, unit.pring, unit.state, unit.where)]
+        t0 = time.perf_counter()
+        tablekernels.scatter_poles(unit.head, unit.base, unit.res, unit.lam, unit.rel0, unit.step,
+                                   unit.bay_rows, *arrays, force, pos, out)  # fmt: skip
+        best[name] = min(best.get(name, np.inf), (time.perf_counter() - t0) / n * 1e9)
+    return best["wheels"], best["zero"], unit.lam.size // 2, FS / fs
 
 
 def main(quick: bool):
@@ -49,6 +80,11 @@ def main(quick: bool):
             f"  one sensor, form {f!r}: {cost:6.0f} ns per engine sample"
             f" = {cost / single:6.1%} of one wheel alone"
         )
+    wheels, zero, n_poles, dcm = kernel_alone(3 if quick else 10)
+    print(f"The pole kernel alone ({n_poles} complex poles, a sensor sample every {dcm:g} engine samples):")
+    for what, ns in (("four wheels in reach", wheels), ("zero forces", zero)):
+        print(f"  {what:22s} {ns:6.1f} ns per sensor sample = {ns / dcm:6.1f} ns per engine sample")
+    print(f"  25 % of one wheel alone: {0.25 * single:.1f} ns per engine sample")
 
 
 if __name__ == "__main__":
