@@ -60,9 +60,9 @@ figures: $(STAMP)
 # tests/ros/ros_helpers.py), then the serial tests by themselves (stopped and killed processes,
 # the sweep cluster: pyproject.toml's markers), two at a time, since they mostly wait on their
 # processes, and last the tests of real-time pacing alone. (Two at a time was withdrawn once: on
-# a slow host two kill tests failed, a simulator that outlived its launcher's SIGKILL, which was
-# a deadlock in its signal handler, since fixed, and a replay killed after a fixed 1.5 s that had
-# published only 9 chunks by then, a test now waiting for 20 chunks seen.)
+# a slow host two kill tests failed, a simulator that outlived its launcher's SIGKILL, the
+# symptom of a deadlock in its signal handler found and fixed after, and a replay killed after
+# a fixed 1.5 s that had published only 9 chunks by then, a test now waiting for 20 chunks seen.)
 # --dist loadfile keeps a module's tests on one worker (they share its module-level runs);
 # --no-loadscope-reorder keeps the collection order, longest modules first (tests/conftest.py),
 # instead of xdist's order by number of tests.
