@@ -12,7 +12,8 @@ without sensors; one wheel alone is a single wheelset's Simulator.
 Then the pole form's kernel alone (tablekernels.scatter_poles on the sensor's own fitted
 table): the coach's four wheels crossing the 8.5 m where all are within the sensor's reach at
 200 km/h, with forces (the whole kernel) and with zero forces (every wheel's group skipped: the
-pole updates, the rings and the output only, the part that does not depend on the wheels).
+pole updates, the rings and the output only, the part that does not depend on the wheels); and
+the stage's push and its kernel timed inside a coach passage.
 
 Run: python benchmarks/bench_sensor.py [--quick]
 """
@@ -31,7 +32,7 @@ from rollnoise_core.sensors import TracksideSensor
 from rollnoise_core.timedomain import Simulator
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # the shared timing of bench_train
-from bench_train import FS, coach, one_wheel, passage_costs  # noqa: E402
+from bench_train import CHUNK, FS, _in_range, coach, one_wheel, passage_costs  # noqa: E402
 
 SENSOR = TracksideSensor("midspan", 30.2475)
 AXLES_M = np.array([0.0, 2.5, 19.0, 21.5])  # the coach's wheelsets behind the first
@@ -57,6 +58,41 @@ def kernel_alone(repeats: int) -> tuple[float, float, int, float]:
                                    unit.bay_rows, *arrays, force, pos, out)  # fmt: skip
         best[name] = min(best.get(name, np.inf), (time.perf_counter() - t0) / n * 1e9)
     return best["wheels"], best["zero"], unit.lam.size // 2, FS / fs
+
+
+def stage_split(repeats: int) -> tuple[float, float]:
+    """ns per engine sample of the trackside stage's push and of its pole kernel inside it, in a
+    coach passage while all four wheels are within the sensor's reach (the least over chunks)."""
+    spent = {}
+
+    def timed(name, f):
+        def call(*args, **kw):
+            t0 = time.perf_counter()
+            out = f(*args, **kw)
+            spent[name] = spent.get(name, 0.0) + time.perf_counter() - t0
+            return out
+
+        return call
+
+    kernel, push = tablekernels.scatter_poles, trackside.TracksideStage.push
+    tablekernels.scatter_poles = timed("kernel", kernel)
+    trackside.TracksideStage.push = timed("push", push)
+    best = {"push": np.inf, "kernel": np.inf}
+    try:
+        for r in range(repeats):
+            sim, seen = Simulator(coach((SENSOR,)), fs_hz=FS, seed=r, sensor_form="poles"), False
+            while True:
+                spent.clear()
+                inside = _in_range(sim.advance(CHUNK).chunk, sim)
+                if inside:
+                    seen = True
+                    for k in best:
+                        best[k] = min(best[k], spent[k] / CHUNK * 1e9)
+                elif seen:
+                    break
+    finally:
+        tablekernels.scatter_poles, trackside.TracksideStage.push = kernel, push
+    return best["push"], best["kernel"]
 
 
 def main(quick: bool):
@@ -85,6 +121,8 @@ def main(quick: bool):
     for what, ns in (("four wheels in reach", wheels), ("zero forces", zero)):
         print(f"  {what:22s} {ns:6.1f} ns per sensor sample = {ns / dcm:6.1f} ns per engine sample")
     print(f"  25 % of one wheel alone: {0.25 * single:.1f} ns per engine sample")
+    push, kernel = stage_split(repeats)
+    print(f"In a coach passage: the stage's push {push:.0f} ns per engine sample, its kernel {kernel:.0f} ns")
 
 
 if __name__ == "__main__":
