@@ -35,7 +35,6 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))  # the shared timing of
 from bench_train import CHUNK, FS, _in_range, coach, one_wheel, passage_costs  # noqa: E402
 
 SENSOR = TracksideSensor("midspan", 30.2475)
-AXLES_M = np.array([0.0, 2.5, 19.0, 21.5])  # the coach's wheelsets behind the first
 
 
 def kernel_alone(repeats: int) -> tuple[float, float, int, float]:
@@ -43,12 +42,14 @@ def kernel_alone(repeats: int) -> tuple[float, float, int, float]:
     zero forces; the number of complex poles; engine samples per sensor sample."""
     sim = Simulator(coach((SENSOR,)), fs_hz=FS, seed=0, sensor_form="poles")
     unit = sim.trackside._batches[0][0]
-    fs, v, reach = sim.trackside.fs, 200.0 / 3.6, sim.sensor_reach
-    n = int((2 * reach - AXLES_M[-1]) / v * fs) // tablekernels.GROUP * tablekernels.GROUP
-    front = SENSOR.x_m - reach + AXLES_M[-1] + v * np.arange(n) / fs  # the last wheel enters at 0
-    pos = np.ascontiguousarray(front[None, :] - AXLES_M[:, None])
+    s, fs, reach = sim.scenario, sim.trackside.fs, sim.sensor_reach
+    axles = np.array([w.offset_m for w in s.wheelsets])  # behind the leading wheelset [m]
+    load = np.array([w.preload_n for w in s.wheelsets])
+    n = int((2 * reach - axles[-1]) / s.speed_mps * fs) // tablekernels.GROUP * tablekernels.GROUP
+    front = SENSOR.x_m - reach + axles[-1] + s.speed_mps * np.arange(n) / fs  # the last enters at 0
+    pos = np.ascontiguousarray(front[None, :] - axles[:, None])
     rng = np.random.default_rng(0)
-    loaded = np.ascontiguousarray(7.0e4 + 2.0e3 * rng.standard_normal(pos.shape))
+    loaded = np.ascontiguousarray(load[:, None] * (1.0 + 0.03 * rng.standard_normal(pos.shape)))
     out = np.empty((len(unit.index), n))
     best = {}
     for name, force in (("wheels", loaded), ("zero", np.zeros_like(loaded))) * repeats:
