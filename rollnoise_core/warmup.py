@@ -11,7 +11,8 @@ tests, a sweep's workers) loads the kernels and all of them agree.
 It runs each engine path once on small tables (12.8 kHz, 20 ms impulse responses) so that every
 kernel is compiled with the argument types the real runs use: one wheel on the harmonic and on
 the table engine (discrete and continuous support), a bogie (the couplings) with a trackside
-sensor and a measurement chain.
+sensor and a measurement chain, and the bogie at 25.6 kHz (the sensor's decimator) with the
+sensor's full-table form.
 
 numba keys its cache by the path of the source file, so run it on the installed package: from a
 directory other than a checkout, or with ``python -P`` (``make setup`` does); it prints the path
@@ -48,6 +49,9 @@ def main() -> int:
         )
         sim = Simulator(bogie, sensor_reach_m=3.0, **small)
         sim.advance(2048)
+        # at twice the rate, where the sensors decimate their forces, and their full-table form
+        fast = {**small, "fs_hz": 25600.0}
+        Simulator(bogie, sensor_reach_m=3.0, sensor_form="table", **fast).advance(2048)
     from pathlib import Path
 
     where = Path(__file__).parent
