@@ -33,10 +33,12 @@ loop compliance nearly cancels, a rail error weighs much more than its size rela
 rail alone; the wheel (``spec.wheel``, rigid mass and modes) and ``k_H`` enter for that.
 
 A receiver moving with the force at another offset (another wheel of the train) has no
-response at the first lags (the waves need time to get there): its kernel starts at the
-first lag whose largest value over the source phases exceeds ONSET_SHARE of its peak, and
-at lag GROUP at the earliest (so that a wheel's force reaches another wheel only after the
-group of samples in which it was computed; the largest value dropped is reported). Its head
+response at the first lags (the waves need time to get there; before they arrive the table
+holds only the build's numerical floor, about 1e-4 of its peak): its kernel starts at its
+onset, the last lag such that the lags before it change its frequency response, at every
+source phase from 20 Hz to 0.4 fs, by at most ONSET_TOL of ``R`` (below), and at lag GROUP at
+the earliest (so that a wheel's force reaches another wheel only after the group of samples
+in which it was computed; the largest value dropped is reported: :func:`_onset`). Its head
 is the table over ``fit_bins`` source phases from there to its split lag, and its tail is
 fitted from that lag as the contact's own. The split is K, or where the tail from K cannot be
 fitted within the tolerance (far wheels: a dispersed, delayed wave train; each harmonic is
@@ -55,7 +57,7 @@ from . import cache, greens, validate, vectfit
 from . import wheel as wheel_mod
 from .track import Track
 
-VERSION = 7
+VERSION = 8
 FIT_F_LO_HZ = 1.0
 FIT_F_HI = 0.45  # fraction of fs
 ERR_F_LO_HZ = 20.0
@@ -64,7 +66,8 @@ STATE_COUNTS = (1, 2, 3, 4, 5, 6, 7, 8, 10, 12, 14, 16, 18, 20, 24, 28, 32, 40, 
 POINT_WEIGHT = 10.0  # weight of a held point (line, static gain), relative to the band
 STATIC_SHARE = 0.1  # the static gain is held within tol_db of this share of the contact's own
 N_DTFT = 1 << 16
-ONSET_SHARE = 1e-4  # a coupling to another wheel starts where it exceeds this share of its peak
+ONSET_TOL = 1e-4  # the lags a coupling drops before its onset change it by at most this share of R
+ONSET_ARRIVAL = 1e-2  # the onset lies before the first lag above this share of the coupling's peak
 GROUP = 4  # kernels.GROUP: samples computed together; a coupling starts at this lag at the earliest
 
 
@@ -261,18 +264,6 @@ def build(tr: Track, spec: RailModelSpec, progress=None) -> dict:
     own_spec = greens.TableSpec(**{**own_spec.__dict__, "offset_m": 0.0})
     own_tab, _ = greens.moving_table(tr, own_spec, lambda x: say(0.2 + 0.5 * x))
     c_own = _harmonics(own_tab)
-    dropped, onset = 0.0, 0
-    if spec.offset_m == 0.0:
-        c = c_own
-        head = greens.build_table(tr, spec.table(k, spec.head_bins), lambda x: say(0.2 * x))
-    else:  # the head from the onset on (module docstring)
-        tab, _ = greens.moving_table(tr, spec.table(spec.fit_lags, spec.fit_bins))
-        c = _harmonics(tab)
-        peak = np.abs(tab).max(axis=0)
-        onset = max(GROUP, int(np.argmax(peak > ONSET_SHARE * peak.max())))
-        dropped = float(peak[:onset].max())
-        head = tab[:, : max(k, onset)].copy()
-        head[:, :onset] = 0.0
     c0 = np.fft.fft(np.concatenate([c_own[0].real, np.zeros(N_DTFT - spec.fit_lags)]))  # receptance, e^{+iwt}
     ref = np.abs(c0)
     if spec.wheel is not None and spec.contact_stiffness_npm > 0.0:
@@ -285,6 +276,16 @@ def build(tr: Track, spec: RailModelSpec, progress=None) -> dict:
     def ref_at(idx):
         return np.maximum(ref[idx], floor)
 
+    dropped, onset = 0.0, 0
+    if spec.offset_m == 0.0:
+        c = c_own
+        head = greens.build_table(tr, spec.table(k, spec.head_bins), lambda x: say(0.2 * x))
+    else:  # the head from the onset on (module docstring)
+        tab, _ = greens.moving_table(tr, spec.table(spec.fit_lags, spec.fit_bins))
+        c = _harmonics(tab)
+        onset, dropped = _onset(tab, ref_at, fs)
+        head = tab[:, : max(k, onset)].copy()
+        head[:, :onset] = 0.0
     n_harm = min(spec.max_harmonic, c.shape[0] // 2 - 1) if c.shape[0] > 1 else 0
     splits = (
         [k] if spec.offset_m == 0.0 else [j * k for j in (1, 2, 3) if j * k <= max_tail_lag(spec.fit_lags)]
@@ -313,6 +314,30 @@ def build(tr: Track, spec: RailModelSpec, progress=None) -> dict:
         "spacing": np.asarray(tr.spacing_m),
         "tail_lag": np.asarray(split),
     }
+
+
+def _onset(tab: np.ndarray, ref_at, fs: float) -> tuple[int, float]:
+    """The onset L of an offset receiver's table ``tab`` (source phases, lags) and the largest
+    value it drops [m/N]: the largest L >= GROUP, before the waves' arrival (the first lag
+    above ONSET_ARRIVAL of the peak), such that for every L' <= L the lags 0 .. L' - 1 change
+    the response ``sum_j tab[p, j] exp(-i w j)`` of every phase p by at most ONSET_TOL of
+    ``ref_at`` (build's R), 20 Hz to 0.4 fs on a grid of 4096 points per fs (``ref_at`` takes
+    indices on the N_DTFT grid). A threshold on the values alone, as before, was met by the
+    numerical floor of the far tables at lag 0 on stiff pads, so their heads ran from lag
+    GROUP."""
+    peak = np.abs(tab).max(axis=0)
+    arrival = max(GROUP + 1, int(np.argmax(peak > ONSET_ARRIVAL * peak.max())))
+    n_grid = 4096
+    bins = np.arange(int(np.ceil(ERR_F_LO_HZ * n_grid / fs)), int(ERR_F_HI * n_grid) + 1)
+    ref = ref_at(bins * (N_DTFT // n_grid))
+    phasor = np.exp(-2j * np.pi * np.outer(np.arange(arrival), bins) / n_grid)  # (lag, bin)
+    worst = np.zeros(arrival)  # worst[L - 1]: lags 0 .. L - 1 dropped
+    for row in tab[:, :arrival]:
+        partial = np.cumsum(row[:, None] * phasor, axis=0)
+        worst = np.maximum(worst, (np.abs(partial) / ref).max(axis=1))
+    within = np.flatnonzero(worst > ONSET_TOL)
+    onset = max(GROUP, int(within[0]) if within.size else arrival)
+    return onset, float(peak[:onset].max())
 
 
 def _fit_tail(c, c_own, static, k, n_harm, spec, tr, ref_at, say):

@@ -90,6 +90,33 @@ def test_wheel_to_wheel_kernel_against_the_exact_table(offset):
 
 
 @pytest.mark.slow
+def test_a_far_coupling_starts_where_its_waves_arrive():
+    """The bogie-to-bogie coupling of a coach on stiff pads (21.5 m): before its waves arrive
+    the table holds only the build's numerical floor, which a threshold on the values alone
+    mistook for the onset (lag 4). No wave of a Timoshenko rail is faster than the bar speed
+    sqrt(E / rho), so the onset lies no earlier than 0.8 of that travel time (the receiver
+    moves away from the source, so the true arrival is later still), and not after the first
+    lag above 1 % of the peak; what it drops changes the coupling by less than 1e-3 of the
+    contact's own response from 20 Hz to 0.4 fs, checked on an exact table built
+    independently (16 phases, 16384-point transforms)."""
+    s, m = _model("stiff-300", 21.5)
+    own = _model("stiff-300")[1]
+    rail = s.track.rail
+    travel = 21.5 / np.sqrt(rail.young_pa / rail.density_kgm3) * FS
+    exact = greens.build_table(
+        s.track, greens.TableSpec("discrete", s.speed_mps, FS, 4096, 16, n_fft=16384, offset_m=21.5)
+    )
+    peak = np.abs(exact).max(axis=0)
+    assert 0.8 * travel <= m.onset <= np.argmax(peak > 0.01 * peak.max()), (m.onset, travel)
+    xi = np.arange(16) * s.track.spacing_m / 16
+    n = 1 << 16
+    band = slice(int(np.ceil(20 * n / FS)), int(0.4 * n))
+    ref = np.abs(np.fft.rfft(own.kernel(xi, 4096).mean(axis=0), n))[band]
+    dropped = np.abs(np.fft.rfft(exact[:, : m.onset], n, axis=1))[:, band].max(axis=0) / ref
+    assert dropped.max() < 1e-3, dropped.max()
+
+
+@pytest.mark.slow
 @pytest.mark.parametrize(
     "name", [n if n.endswith("-300") else pytest.param(n, marks=_LONG) for n in rc.CASE_NAMES]
 )
