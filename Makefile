@@ -72,12 +72,15 @@ figures: $(STAMP)
 # The set-up's steps that do not depend on each other run side by side (make -j2): the
 # bounds-checked kernels (one core; they need the package, not the ROS messages) beside the
 # message builds and the kernels' compilation for the cache; the files they take are those
-# with a `kernels` test (none of them imports the ROS side).
+# with a `kernels` test (none of them imports the ROS side). They are compiled at LLVM's -O1
+# (NUMBA_OPT=1): the bounds checks are put in before any optimisation, and on a cold cache the
+# run takes 63 instead of 78 s. make -j3, so that they start as soon as the package is in,
+# beside the two message builds (with -j2 they waited 14 s for a slot in a fresh clone).
 KERNEL_TESTS := $(shell grep -l 'pytest.mark.kernels' tests/*.py)
-BOUNDSCHECK = env -u ROLLNOISE_CACHE NUMBA_BOUNDSCHECK=1 NUMBA_CACHE_DIR=$(abspath build/numba-boundscheck) \
+BOUNDSCHECK = env -u ROLLNOISE_CACHE NUMBA_BOUNDSCHECK=1 NUMBA_OPT=1 NUMBA_CACHE_DIR=$(abspath build/numba-boundscheck) \
               $(VENV)/bin/pytest -q -p no:cacheprovider -m kernels $(KERNEL_TESTS)
 test:
-	$(MAKE) -j2 lint boundscheck setup
+	$(MAKE) -j3 lint boundscheck setup
 	cache=$$(mktemp -d /tmp/rollnoise-test-cache-XXXXXX); export ROLLNOISE_CACHE=$$cache; \
 	$(VENV)/bin/pytest -q -n 2 --dist loadfile --no-loadscope-reorder --durations=12 -m "not serial and not validate" tests \
 	&& $(VENV)/bin/pytest -q -n 2 --dist loadfile --no-loadscope-reorder --durations=6 -m "serial and not realtime and not validate" tests \
