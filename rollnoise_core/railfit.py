@@ -322,9 +322,9 @@ def _onset(tab: np.ndarray, ref_at, fs: float) -> tuple[int, float]:
     above ONSET_ARRIVAL of the peak), such that for every L' <= L the lags 0 .. L' - 1 change
     the response ``sum_j tab[p, j] exp(-i w j)`` of every phase p by at most ONSET_TOL of
     ``ref_at`` (build's R), 20 Hz to 0.4 fs on a grid of 4096 points per fs (``ref_at`` takes
-    indices on the N_DTFT grid). A threshold on the values alone, as before, was met by the
-    numerical floor of the far tables at lag 0 on stiff pads, so their heads ran from lag
-    GROUP."""
+    indices on the N_DTFT grid). A threshold on the values alone would be met by the
+    numerical floor of the far tables at lag 0 on stiff pads (0.5-3e-4 of the peak), and
+    their heads would run from lag GROUP."""
     peak = np.abs(tab).max(axis=0)
     arrival = max(GROUP + 1, int(np.argmax(peak > ONSET_ARRIVAL * peak.max())))
     n_grid = 4096
@@ -335,8 +335,8 @@ def _onset(tab: np.ndarray, ref_at, fs: float) -> tuple[int, float]:
     for row in tab[:, :arrival]:
         partial = np.cumsum(row[:, None] * phasor, axis=0)
         worst = np.maximum(worst, (np.abs(partial) / ref).max(axis=1))
-    within = np.flatnonzero(worst > ONSET_TOL)
-    onset = max(GROUP, int(within[0]) if within.size else arrival)
+    over = np.flatnonzero(worst > ONSET_TOL)
+    onset = max(GROUP, int(over[0]) if over.size else arrival)
     return onset, float(peak[:onset].max())
 
 
