@@ -169,6 +169,7 @@ def part_blocked(args, env) -> None:
     sim = subprocess.Popen(
         [
             sys.executable,
+            "-P",
             "-m",
             "rollnoise_ros.nodes.simulator",
             "--ros-args",

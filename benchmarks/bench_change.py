@@ -62,6 +62,7 @@ def one_run(args, env) -> dict:
     sim = subprocess.Popen(
         [
             sys.executable,
+            "-P",
             "-m",
             "rollnoise_ros.nodes.simulator",
             "--ros-args",

@@ -176,9 +176,13 @@ def warm_start_s() -> float:
         "from rollnoise_core.timedomain import Simulator; "
         "s = Simulator(rc.case('soft-300')); s.advance(1024).chunk; print(time.perf_counter() - t0)"
     )
-    subprocess.run([sys.executable, "-c", code], check=True, capture_output=True)  # fills caches
+    subprocess.run([sys.executable, "-P", "-c", code], check=True, capture_output=True)  # fills caches
     return min(
-        float(subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, text=True).stdout)
+        float(
+            subprocess.run(
+                [sys.executable, "-P", "-c", code], check=True, capture_output=True, text=True
+            ).stdout
+        )
         for _ in range(3)
     )
 

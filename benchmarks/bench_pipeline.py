@@ -49,7 +49,7 @@ BIN = Path(sys.executable).parent
 
 
 def node(name: str, **params) -> list[str]:
-    args = [sys.executable, "-m", f"rollnoise_ros.nodes.{name}", "--ros-args"]
+    args = [sys.executable, "-P", "-m", f"rollnoise_ros.nodes.{name}", "--ros-args"]
     for k, v in params.items():
         if isinstance(v, list):
             v = "[" + ",".join(f"'{x}'" for x in v) + "]"

@@ -129,7 +129,7 @@ def node_case(fz: Fuzz, index: int, env: dict) -> Outcome:
         return Outcome("node", index, case, kind, detail)
     # every value acceptable: a real process that runs briefly
     p = subprocess.Popen(
-        [sys.executable, "-m", f"rollnoise_ros.nodes.{node}", *args[1:]],
+        [sys.executable, "-P", "-m", f"rollnoise_ros.nodes.{node}", *args[1:]],
         env=env,
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
@@ -248,6 +248,7 @@ class RuntimeTarget:
             env,
             [
                 sys.executable,
+                "-P",  # the installed code, not the checkout's (whose kernels are not compiled)
                 "-m",
                 "rollnoise_ros.nodes.simulator",
                 "--ros-args",

@@ -22,21 +22,20 @@ SERIAL_MODULES = {"test_ros_backlog.py", "test_ros_kills.py", "test_ros_fuzz.py"
 
 
 #: the longest modules, longest first (worker-seconds in a fresh-clone run: test_ros_up 51,
-#: test_trackside 42, ... test_ros_args_errors 11), and of the serial part (kills 48, fuzz 55,
-#: sweep 25, backlog 35). They are collected first, so that the two workers of `make test` end
+#: test_trackside 42, ... test_ros_args_errors 11), and of the serial part (kills 44, fuzz 14,
+#: backlog 37, sweep 31). They are collected first, so that the two workers of `make test` end
 #: together: an xdist worker holds its next two modules, so a long module near the end leaves
 #: the other worker idle (45 s of 262 s once; `make test` keeps this order with
 #: --no-loadscope-reorder, where xdist would order the modules by their number of tests). A
 #: worker with at most two tests pending takes the next module at once, so the fuzz module (one
-#: test) takes the third with it: the sweep, the shorter, there (fuzz and backlog on one worker
-#: ended 26 s after kills and sweep on the other). Only the order changes, not what runs.
+#: test) takes the third, the backlog, with it. Only the order changes, not what runs.
 LONGEST = (
     "test_ros_up.py", "test_trackside.py", "test_ros_cli_errors.py", "test_supportfaults.py",
     "test_ros_train.py", "test_ros_detector.py", "test_harmonic.py", "test_ros_simulator.py",
     "test_variability.py", "test_ros_record_replay.py", "test_ros_microphone.py",
     "test_ros_run.py", "test_ros_args_errors.py",
 )  # fmt: skip
-LONGEST_SERIAL = ("test_ros_kills.py", "test_ros_fuzz.py", "test_sweep.py", "test_ros_backlog.py")
+LONGEST_SERIAL = ("test_ros_kills.py", "test_ros_fuzz.py", "test_ros_backlog.py", "test_sweep.py")
 
 
 def pytest_collection_modifyitems(config, items):

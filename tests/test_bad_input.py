@@ -137,7 +137,7 @@ def test_cli_errors_are_one_line_with_exit_code_2(argv, match, capsys, tmp_path,
 
 def test_cli_exit_code_from_a_real_process(tmp_path):
     p = subprocess.run(
-        [sys.executable, "-m", "rollnoise_core.cli", "predict", "--case", "x"],
+        [sys.executable, "-P", "-m", "rollnoise_core.cli", "predict", "--case", "x"],
         capture_output=True,
         text=True,
         cwd=tmp_path,

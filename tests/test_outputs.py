@@ -71,7 +71,17 @@ def test_the_issue_reproducer_in_a_process():
     import sys
 
     r = subprocess.run(
-        [sys.executable, "-m", "rollnoise_core.cli", "predict", "--case", "soft-300", "--out", "/proc/nope"],
+        [
+            sys.executable,
+            "-P",
+            "-m",
+            "rollnoise_core.cli",
+            "predict",
+            "--case",
+            "soft-300",
+            "--out",
+            "/proc/nope",
+        ],
         capture_output=True,
         text=True,
         timeout=120,

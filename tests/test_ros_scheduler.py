@@ -586,5 +586,7 @@ def test_the_ros_free_modules_do_not_import_rclpy():
         "rollnoise_ros.convert; assert 'rclpy' not in sys.modules, 'rclpy imported'"
     )
     env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}
-    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=120)
+    r = subprocess.run(
+        [sys.executable, "-P", "-c", code], capture_output=True, text=True, env=env, timeout=120
+    )
     assert r.returncode == 0, r.stderr

@@ -168,7 +168,9 @@ def test_front_door_is_lazy_and_complete():
         " and Scenario is scenario.Scenario and predict is freqdomain.predict)\n"
         "try:\n    rc.Nonexistent\nexcept AttributeError as e:\n    print('AttributeError', e)\n"
     )
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    out = subprocess.run(
+        [sys.executable, "-P", "-c", code], capture_output=True, text=True, check=True
+    ).stdout
     assert out.splitlines() == [
         "False False",
         "True",
@@ -200,3 +202,22 @@ def test_old_paths_warn_and_still_work():
     with pytest.warns(DeprecationWarning, match="take_events is deprecated"):
         assert old.take_events() == []
     assert np.array_equal(a.data, new_.advance(700).chunk.data)
+
+
+def test_child_pythons_run_the_installed_code():
+    """Every ``[sys.executable, "-m" | "-c", ...]`` in the tests and benchmarks passes ``-P``: from
+    the checkout's root, ``-m`` and ``-c`` put the working directory first on sys.path, so the
+    child imported the checkout's sources instead of the installed package and, in a fresh
+    clone, compiled its kernels anew (the fuzz's simulator took 43 s to start there)."""
+    bare = []
+    for path in _sources(ROOT / "tests", ROOT / "benchmarks"):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.List | ast.Tuple) and len(node.elts) >= 2:
+                first, second = node.elts[:2]
+                if (
+                    ast.unparse(first) == "sys.executable"
+                    and isinstance(second, ast.Constant)
+                    and second.value in ("-m", "-c")
+                ):
+                    bare.append(f"{path.relative_to(ROOT)}:{node.lineno}")
+    assert not bare, bare

@@ -74,7 +74,7 @@ def _entry(form: str, node: str) -> list:
         return [H.bindir() / "rollnoise", node]
     if form == "script":
         return [H.bindir() / f"rollnoise-{node}"]
-    return [sys.executable, "-m", f"rollnoise_ros.nodes.{node}"]
+    return [sys.executable, "-P", "-m", f"rollnoise_ros.nodes.{node}"]  # -P: the installed code
 
 
 @pytest.mark.parametrize("form", ("rollnoise", "script", "python -m"))

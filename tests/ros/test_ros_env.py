@@ -125,7 +125,9 @@ def test_guard_sets_localhost_before_rclpy_import():
         "import os, sys; import rollnoise_ros.nodes.record; "
         "print(os.environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE'), 'rclpy' in sys.modules)"
     )
-    r = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=60)
+    r = subprocess.run(
+        [sys.executable, "-P", "-c", code], env=env, capture_output=True, text=True, timeout=60
+    )
     assert r.returncode == 0, r.stderr
     assert r.stdout.split() == ["LOCALHOST", "True"]
 

@@ -200,7 +200,7 @@ def test_a_node_that_does_not_stop_is_killed_and_the_report_says_where_it_was(tm
     stuck += "signal.signal(signal.SIGINT, signal.SIG_IGN)\n"
     stuck += "threading.Thread(target=time.sleep, args=(60,), daemon=True).start()\n"  # not reported
     stuck += "print('ready', flush=True)\ntime.sleep(60)\n"
-    child = up.Child("detector", [sys.executable, "-c", stuck], verbose=False)
+    child = up.Child("detector", [sys.executable, "-P", "-c", stuck], verbose=False)
     t0 = time.monotonic()
     while "ready" not in child.lines and time.monotonic() - t0 < 30:
         time.sleep(0.05)
