@@ -69,7 +69,7 @@ figures: $(STAMP)
 # Both parts share one temporary table cache (removed after).
 # (The bounds-checked run beside the parallel part instead of before it was tried: 6:06-6:17
 # for the parallel part against 4:24-5:24, so no gain on 2 cores.)
-# The set-up's steps that do not depend on each other run side by side (make -j2): the
+# The set-up's steps that do not depend on each other run side by side (make -j3): the
 # bounds-checked kernels (one core; they need the package, not the ROS messages) beside the
 # message builds and the kernels' compilation for the cache; the files they take are those
 # with a `kernels` test (none of them imports the ROS side). They are compiled at LLVM's -O1

@@ -22,8 +22,8 @@ SERIAL_MODULES = {"test_ros_backlog.py", "test_ros_kills.py", "test_ros_fuzz.py"
 
 
 #: the longest modules, longest first (worker-seconds in a fresh-clone run: test_ros_up 51,
-#: test_trackside 42, ... test_ros_args_errors 11), and of the serial part (kills 44, fuzz 14,
-#: backlog 37, sweep 31). They are collected first, so that the two workers of `make test` end
+#: test_trackside 42, ... test_ros_args_errors 11), and of the serial part (kills 46, fuzz 13,
+#: backlog 39, sweep 22). They are collected first, so that the two workers of `make test` end
 #: together: an xdist worker holds its next two modules, so a long module near the end leaves
 #: the other worker idle (45 s of 262 s once; `make test` keeps this order with
 #: --no-loadscope-reorder, where xdist would order the modules by their number of tests). A
