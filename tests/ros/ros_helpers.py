@@ -6,7 +6,7 @@ imported) sets, for the pytest process and so for every child process:
 * ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST (no discovery traffic off this machine),
 * a private ROS_DOMAIN_ID for this test run (derived from the pid, 1..101
   without commonly used ids; override with ROLLNOISE_TEST_DOMAIN_ID),
-* ROS_LOG_DIR in a temporary directory (removed at exit),
+* TMPDIR and ROS_LOG_DIR in a temporary directory of this process (removed at exit),
 * no RMW_IMPLEMENTATION / ROS_LOCALHOST_ONLY / ROS_STATIC_PEERS / Fast DDS profile,
 * ROLLNOISE_CACHE (rail tables) in a temporary directory shared by the session
   (tests/conftest.py sets it; a fallback here),
@@ -77,9 +77,13 @@ def setup_env() -> dict:
     env = os.environ
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     env["ROS_DOMAIN_ID"] = str(_domain_id())
-    log_dir = tempfile.mkdtemp(prefix="rollnoise-roslog-")
-    atexit.register(shutil.rmtree, log_dir, True)
-    env["ROS_LOG_DIR"] = log_dir
+    # one temporary tree per worker, removed at its exit: the ROS logs and, through TMPDIR,
+    # what the started processes leave there (a SIGKILLed `rollnoise up` cannot remove its own)
+    root = tempfile.mkdtemp(prefix="rollnoise-rostest-")
+    atexit.register(shutil.rmtree, root, True)
+    env["TMPDIR"] = root
+    env["ROS_LOG_DIR"] = os.path.join(root, "roslog")
+    os.mkdir(env["ROS_LOG_DIR"])
     for var in (
         "RMW_IMPLEMENTATION",
         "ROS_LOCALHOST_ONLY",
