@@ -260,22 +260,7 @@ def build(tr: Track, spec: RailModelSpec, progress=None) -> dict:
     fs = spec.fs_hz
     k = spec.head_lags
     say = progress or (lambda x: None)
-    own_spec = spec.table(spec.fit_lags, spec.fit_bins)
-    own_spec = greens.TableSpec(**{**own_spec.__dict__, "offset_m": 0.0})
-    own_tab, _ = greens.moving_table(tr, own_spec, lambda x: say(0.2 + 0.5 * x))
-    c_own = _harmonics(own_tab)
-    c0 = np.fft.fft(np.concatenate([c_own[0].real, np.zeros(N_DTFT - spec.fit_lags)]))  # receptance, e^{+iwt}
-    ref = np.abs(c0)
-    if spec.wheel is not None and spec.contact_stiffness_npm > 0.0:
-        f = np.abs(np.fft.fftfreq(N_DTFT, 1.0 / fs))
-        f[0] = f[1]
-        loop = c0 + wheel_mod.receptance(spec.wheel, f) + 1.0 / spec.contact_stiffness_npm
-        ref = np.minimum(ref, np.abs(loop))
-    floor = 1e-6 * ref.max()
-
-    def ref_at(idx):
-        return np.maximum(ref[idx], floor)
-
+    c_own, c0, ref_at = reference(tr, spec, lambda x: say(0.2 + 0.5 * x))
     dropped, onset = 0.0, 0
     if spec.offset_m == 0.0:
         c = c_own
@@ -314,6 +299,29 @@ def build(tr: Track, spec: RailModelSpec, progress=None) -> dict:
         "spacing": np.asarray(tr.spacing_m),
         "tail_lag": np.asarray(split),
     }
+
+
+def reference(tr: Track, spec: RailModelSpec, progress=None):
+    """The contact's own harmonics ``c_own[m, j]`` (fit table), its bay-averaged receptance
+    ``c0`` on the N_DTFT grid (e^{+iwt}) and ``ref_at(idx)``, the fit's reference R at those
+    bins [m/N] (module docstring), floored at 1e-6 of its largest value."""
+    own_spec = spec.table(spec.fit_lags, spec.fit_bins)
+    own_spec = greens.TableSpec(**{**own_spec.__dict__, "offset_m": 0.0})
+    own_tab, _ = greens.moving_table(tr, own_spec, progress)
+    c_own = _harmonics(own_tab)
+    c0 = np.fft.fft(np.concatenate([c_own[0].real, np.zeros(N_DTFT - spec.fit_lags)]))
+    ref = np.abs(c0)
+    if spec.wheel is not None and spec.contact_stiffness_npm > 0.0:
+        f = np.abs(np.fft.fftfreq(N_DTFT, 1.0 / spec.fs_hz))
+        f[0] = f[1]
+        loop = c0 + wheel_mod.receptance(spec.wheel, f) + 1.0 / spec.contact_stiffness_npm
+        ref = np.minimum(ref, np.abs(loop))
+    floor = 1e-6 * ref.max()
+
+    def ref_at(idx):
+        return np.maximum(ref[idx], floor)
+
+    return c_own, c0, ref_at
 
 
 def _onset(tab: np.ndarray, ref_at, fs: float) -> tuple[int, float]:
