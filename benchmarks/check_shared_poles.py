@@ -7,10 +7,15 @@ rail models), each coupling's tail (from its split lag, every harmonic the fit k
 refitted by weighted least squares on its residues alone, over the poles of one harmonic:
 
 * of the contact's own model (the states a source has anyway);
-* of every model of the coach (the union: an upper bound on what a joint fit would need).
+* of every model of the coach (the union: an upper bound on what a joint fit would need);
+* of a joint fit: vector fitting with poles common to the contact's own tail and every
+  coupling's (the pole relocation solved over all responses at once), per harmonic the fewest
+  of COUNTS whose every response is within the tolerance.
 
 Printed: the fit error in dB as the fit measures it (railfit module docstring: relative to R,
-20 Hz to 0.4 fs) against the tolerance, and the state counts.
+20 Hz to 0.4 fs) against the tolerance, and the state counts. The joint fit is complex for
+every harmonic (its m = 0 poles are not held in conjugate pairs): half its m = 0 count is
+the states of a real fit, as the models store them.
 
 Run: python benchmarks/check_shared_poles.py [case ...]   (default: stiff-300 soft-300)
 """
@@ -21,11 +26,13 @@ import sys
 
 import numpy as np
 
-from rollnoise_core import greens, railfit, train
+from rollnoise_core import greens, railfit, train, vectfit
 from rollnoise_core.scenario import from_parameters
 from rollnoise_core.timedomain import Simulator
 
 FS = 25600.0
+COUNTS = (1, 2, 3, 4, 6, 8, 10, 12, 14, 16, 20, 24, 28, 32, 40, 48, 56, 64, 72, 80, 96, 128, 160)
+N_ITER = 10
 
 
 def residue_fit_db(seq, poles, ref_at, fs) -> float:
@@ -37,6 +44,36 @@ def residue_fit_db(seq, poles, ref_at, fs) -> float:
     phi = 1.0 / (z[:, None] - poles[None, :])
     res = np.linalg.lstsq(phi / ref[:, None], data / ref, rcond=None)[0]
     return float(20 * np.log10(1 + (np.abs(phi @ res - data) / ref)[band].max()))
+
+
+def relocate_common(z, datas, w, poles):
+    """One vector-fitting step for responses ``datas`` sharing their poles: each response's
+    residues are projected out (QR), and the scaling function is fitted to all at once."""
+    phi = 1.0 / (z[:, None] - poles[None, :])
+    n = poles.size
+    blocks, rhs = [], []
+    for d in datas:
+        q, r = np.linalg.qr(np.concatenate([phi, -d[:, None] * phi], axis=1) * w[:, None])
+        blocks.append(r[n:, n:])
+        rhs.append((q.T.conj() @ (d * w))[n:])
+    c = np.linalg.lstsq(np.vstack(blocks), np.concatenate(rhs), rcond=None)[0]
+    return vectfit._stabilise(np.linalg.eigvals(np.diag(poles) - np.outer(np.ones(n), c)))
+
+
+def joint_fit(seqs, ref_at, fs, tol) -> tuple[int, float]:
+    """The fewest common poles (of COUNTS) that fit every sequence of ``seqs`` within ``tol``
+    dB, and the worst error then; (0, inf) when none does."""
+    idx, _, z, band = railfit._fit_grid(fs, two_sided=True)
+    ref = ref_at(idx)
+    datas = [railfit._dtft(seq, 1, idx) for seq in seqs]
+    for n in COUNTS:
+        poles = vectfit.starting_poles(n, 2 * np.pi * 5.0 / fs, 2 * np.pi * railfit.FIT_F_HI, False)
+        for _ in range(N_ITER):
+            poles = relocate_common(z, datas, 1.0 / ref, poles)
+        worst = max(residue_fit_db(seq, poles, ref_at, fs) for seq in seqs)
+        if worst < tol:
+            return n, worst
+    return 0, np.inf
 
 
 def both_signs(poles, m):
@@ -51,17 +88,18 @@ def main(cases):
         models = Simulator(s, fs_hz=FS, seed=0)._rail.models
         own = models[0.0]
         fs, tol = own.spec.fs_hz, own.spec.tol_db
-        _, _, ref_at = railfit.reference(s.track, own.spec)
+        c_own, _, ref_at = railfit.reference(s.track, own.spec)
         harmonics = np.unique(np.concatenate([x.harmonic for x in models.values()]))
         every = {m: np.concatenate([x.pole[x.harmonic == m] for x in models.values()]) for m in harmonics}
         union = sum(v.size for v in every.values())
         print(f"{case}, coach at 200 km/h: the contact's own model {own.n_states} states; the union of "
               f"the {len(models)} models {union}; tolerance {tol:g} dB")  # fmt: skip
+        tables = {0.0: c_own}
         for sep, model in sorted(models.items()):
             if sep == 0.0:
                 continue
             tab, _ = greens.moving_table(s.track, model.spec.table(model.spec.fit_lags, model.spec.fit_bins))
-            c = railfit._harmonics(tab)
+            c = tables[sep] = railfit._harmonics(tab)
             k = model.tail_lag
             worst_own = worst_all = 0.0
             missing = []  # harmonics the coupling keeps and the contact's own model has no poles for
@@ -76,6 +114,17 @@ def main(cases):
             none = f" (and none at harmonic {', '.join(map(str, missing))})" if missing else ""
             print(f"  {sep:+6.1f} m (tail from lag {k}, {model.n_states} states of its own): "
                   f"own poles {worst_own:.3f} dB{none}, every model's {worst_all:.3f} dB")  # fmt: skip
+        counts, worst = {}, 0.0
+        for m in harmonics:
+            seqs = []
+            for x in models.values():
+                if m in x.harmonic:
+                    c, k = tables[x.spec.offset_m], x.tail_lag
+                    seqs.append(c[m, k:] if m else c[0, k:].real)
+            counts[int(m)], err = joint_fit(seqs, ref_at, fs, tol)
+            worst = max(worst, err)
+        states = sum(counts.values()) - counts.get(0, 0) / 2
+        print(f"  joint fit: {states:g} states (complex poles per harmonic {counts}), worst {worst:.3f} dB")
 
 
 if __name__ == "__main__":
