@@ -17,16 +17,22 @@ Printed: the fit error in dB as the fit measures it (railfit module docstring: r
 every harmonic (its m = 0 poles are not held in conjugate pairs): half its m = 0 count is
 the states of a real fit, as the models store them.
 
+Then what a shared state would cost: ns per pole of the engine's own pole update
+(kernels._group: input, state, readout, phasor) and of one more readout with another
+receiver's residues, one core, the least of seven runs.
+
 Run: python benchmarks/check_shared_poles.py [case ...]   (default: stiff-300 soft-300)
 """
 
 from __future__ import annotations
 
 import sys
+import time
 
 import numpy as np
+from numba import njit, uint64
 
-from rollnoise_core import greens, railfit, train, vectfit
+from rollnoise_core import greens, kernels, railfit, train, vectfit
 from rollnoise_core.scenario import from_parameters
 from rollnoise_core.timedomain import Simulator
 
@@ -81,6 +87,43 @@ def both_signs(poles, m):
     return np.concatenate([poles, np.conj(poles[np.abs(poles.imag) > 0])]) if m == 0 else poles
 
 
+@njit(cache=False, fastmath={"contract", "reassoc"})  # as run_harmonic, into which _group inlines
+def _updates(bk, n, steps):
+    tot = 0.0
+    for _ in range(steps):
+        tot += kernels._group(bk, 0, n, 1.0, 2.0)
+    return tot
+
+
+@njit(cache=False, fastmath={"contract", "reassoc"})
+def _readouts(bk, w, n, steps):
+    tot = 0.0
+    for _ in range(steps):
+        acc = 0.0
+        for p in range(uint64(n)):
+            acc += w[0, p] * bk[kernels.B_S_RE, p] - w[1, p] * bk[kernels.B_S_IM, p]
+        tot += acc
+    return tot
+
+
+def state_costs(n_poles=(30, 52, 81), steps=200_000):
+    """ns per pole of an update (with its own readout) and of an extra readout."""
+    rng = np.random.default_rng(0)
+    for n in n_poles:
+        bk = np.zeros((kernels.N_B, n))
+        bk[kernels.B_L_RE], bk[kernels.B_RT_RE], bk[kernels.B_SEL] = 0.99, 1.0, 1.0
+        bk[kernels.B_W_RE], bk[kernels.B_PH_RE] = rng.standard_normal(n), 1.0
+        w = rng.standard_normal((2, n))
+        _updates(bk, n, 10), _readouts(bk, w, n, 10)
+        best = [np.inf, np.inf]
+        for _ in range(7):
+            for i, (kernel, args) in enumerate(((_updates, (bk, n, steps)), (_readouts, (bk, w, n, steps)))):
+                t0 = time.perf_counter()
+                kernel(*args)
+                best[i] = min(best[i], (time.perf_counter() - t0) / steps / n * 1e9)
+        print(f"  {n} poles: update {best[0]:.3f} ns per pole, an extra readout {best[1]:.3f} ns")
+
+
 def main(cases):
     for case in cases:
         s = from_parameters(case, speed_kmh=200.0)
@@ -129,3 +172,5 @@ def main(cases):
 
 if __name__ == "__main__":
     main(sys.argv[1:] or ["stiff-300", "soft-300"])
+    print("The cost of a state, one core:")
+    state_costs()
