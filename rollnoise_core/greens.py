@@ -97,7 +97,7 @@ def frequency_grid(spec: TableSpec) -> tuple[np.ndarray, np.ndarray]:
     return f, taper
 
 
-def causal_correction(fs_hz: float) -> np.ndarray:
+def causal_correction(fs_hz: float, dc_exact: bool = False) -> np.ndarray:
     """(CAUSAL_TAPS, NEGATIVE_LAGS) least-squares map from the negative-time samples of a
     band-limited response to corrections of its first causal taps.
 
@@ -106,13 +106,21 @@ def causal_correction(fs_hz: float) -> np.ndarray:
     need a causal response (the contact force of this sample cannot wait), so the part at
     negative times is replaced by the change of the first taps that best reproduces its
     frequency response from 0 to CAUSAL_BAND fs (in the least-squares sense). Without it the
-    rail response at the contact is 0.4 dB low at 4 kHz and 0.7 dB at 5 kHz at 25.6 kHz."""
+    rail response at the contact is 0.4 dB low at 4 kHz and 0.7 dB at 5 kHz at 25.6 kHz.
+
+    ``dc_exact``: the least squares under the constraint that each column sums to 1, so that
+    the static response (the sum over the lags) is kept exactly (the trackside tables: the
+    shear force near a load jumps, up to 6 % of its static value lies at negative times, and
+    the plain fit kept 60-85 % of it, 0.989-1.019 of the load in a wheel-load channel)."""
     w = np.linspace(0.0, 2 * np.pi * CAUSAL_BAND, 400)
     causal = np.exp(-1j * np.outer(w, np.arange(CAUSAL_TAPS)))
     negative = np.exp(1j * np.outer(w, np.arange(1, NEGATIVE_LAGS + 1)))
-    return np.linalg.lstsq(
-        np.vstack([causal.real, causal.imag]), np.vstack([negative.real, negative.imag]), rcond=None
-    )[0]
+    a = np.vstack([causal.real, causal.imag])
+    c = np.linalg.lstsq(a, np.vstack([negative.real, negative.imag]), rcond=None)[0]
+    if dc_exact:  # the closest solution (in the fit's own norm) with 1^T c = 1 per column
+        g1 = np.linalg.solve(a.T @ a, np.ones(CAUSAL_TAPS))
+        c = c + np.outer(g1 / g1.sum(), 1.0 - c.sum(axis=0))
+    return c
 
 
 def build_table(tr: Track, spec: TableSpec, progress=None) -> np.ndarray:

@@ -35,6 +35,7 @@ def default_reach(tr: track.Track, use_cache: bool = True) -> float:
     the decay is computed once per track and kept in the disk cache."""
     text = (
         f"sensor-reach v{VERSION}|{REACH_LEVEL!r}|{MAX_REACH_M!r}|{RATE_HZ!r}|{LAGS}|{tr!r}|{greens.VERSION}"
+        f"|sensor v{trackside.VERSION}"
     )
     arrays, _ = cache.load_or_build(
         "reach", text, lambda: {"reach_m": np.array(_reach(tr))}, use_cache=use_cache

@@ -59,7 +59,7 @@ from . import cache, greens, kernels, tablekernels, track, validate
 from .chunk import Chunk
 from .sensors import TracksideSensor
 
-VERSION = 1
+VERSION = 2  # 2: the causal correction keeps the static response
 FORMS = ("poles", "table")  # the forms of the moving-to-fixed transfer (TracksideStage)
 DEFAULT_FORM = "poles"
 POLE_VERSION = 3  # of the fitted pole form (sensor_poles)
@@ -98,11 +98,13 @@ def frequency_grid(spec: SensorTableSpec):
 
 
 def to_lags(spectra: np.ndarray, taper: np.ndarray, spec: SensorTableSpec) -> np.ndarray:
-    """Rows of transfer spectra (n_rows, nf) -> causal impulse responses (n_rows, n_lags)."""
+    """Rows of transfer spectra (n_rows, nf) -> causal impulse responses (n_rows, n_lags), the
+    negative-time part folded into the first lags with the static response kept exactly
+    (greens.causal_correction, ``dc_exact``)."""
     neg = greens.NEGATIVE_LAGS
     full = np.fft.irfft(spectra * taper, spec.n_fft, axis=1)
     out = full[:, : spec.n_lags].copy()
-    out[:, : greens.CAUSAL_TAPS] += full[:, ::-1][:, :neg] @ greens.causal_correction(spec.fs_hz).T
+    out[:, : greens.CAUSAL_TAPS] += full[:, ::-1][:, :neg] @ greens.causal_correction(spec.fs_hz, True).T
     return out
 
 

@@ -61,8 +61,32 @@ def test_static_influence_line_matches_an_independent_finite_element_rail():
     load = c["wheel_load"]
     between = (x > gauges[0] + 0.02) & (x < gauges[1] - 0.02)
     outside = (np.abs(x - x_s) > 0.5) & (np.abs(x - x_s) < 10)
-    assert np.abs(load[between] / 65e3 - 1).max() < 0.015
-    assert np.abs(load[outside]).max() < 0.03 * 65e3
+    # 0.9994-1.0011 and 0.03 % (1.007-1.013 and 0.27 % before the causal correction kept the statics)
+    assert np.abs(load[between] / 65e3 - 1).max() < 0.003
+    assert np.abs(load[outside]).max() < 0.001 * 65e3
+
+
+@pytest.mark.parametrize("fs", [12800.0, 25600.0])
+def test_shear_tables_keep_the_statics_of_a_crib(fs):
+    """Summed over their lags, the shear tables of two gauges in a crib give the static
+    difference Q(x1) - Q(x2) of a unit load: 1 between the gauges, 0 outside (the rail's
+    equilibrium; track.transfer_field meets it to 1e-5 at 0.05 Hz), within 0.2 %. Up to 6 % of
+    the static shear near a load lies at negative times of the band-limited response; the
+    causal correction keeps it (greens.causal_correction, dc_exact): without that, 0.989-1.019
+    of the load at 12.8 kHz."""
+    s = from_parameters("stiff-300")
+    d = s.track.spacing_m
+    x1, x2 = 60 * d + 0.02, 61 * d - 0.02
+    sums = []
+    for xg in (x1, x2):
+        spec = trackside.SensorTableSpec(round(xg % d, 9) % d, fs, int(round(0.04 * fs)), 15.0, "shear")
+        arrays, _ = trackside.sensor_table(s.track, spec)
+        sums.append((np.floor(xg / d) * d + arrays["rel"], arrays["rows"].sum(axis=1)))
+    between = np.linspace(x1 + 0.03, x2 - 0.03, 15)
+    outside = np.concatenate([np.linspace(x1 - 2.0, x1 - 0.1, 10), np.linspace(x2 + 0.1, x2 + 2.0, 10)])
+    load = [np.interp(p, *sums[0]) - np.interp(p, *sums[1]) for p in (between, outside)]
+    assert np.abs(load[0] - 1.0).max() < 0.002, load[0]
+    assert np.abs(load[1]).max() < 0.002, load[1]
 
 
 @pytest.mark.slow
