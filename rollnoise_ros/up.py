@@ -64,6 +64,7 @@ from rollnoise_ros.pacing import PACINGS
 
 PROG = "rollnoise up"
 STOP_TIMEOUT_S = 30.0
+CRASH_SIGNALS = (signal.SIGSEGV, signal.SIGBUS, signal.SIGFPE, signal.SIGILL, signal.SIGABRT)  # dumped
 STACK_WAIT_S = 2.0  # for a node that did not stop: how long its stack dump (SIGUSR1) may take
 LINES_KEPT = 2000  # output lines kept per node (for the error report; all are echoed with --verbose)
 
@@ -339,14 +340,15 @@ class Child:
     def stuck_at(self) -> str | None:
         """Where the process's main thread was when it last dumped its stacks: the innermost
         frame of the faulthandler block (``Thread 0x...`` or ``Current thread 0x...``, most
-        recent call first) whose outermost frame is a module's top level, or None."""
+        recent call first) that runs a module's top level (below runpy's frames for ``-m``),
+        or None."""
         blocks = []
         for line in self.lines:
             if line.startswith(("Thread 0x", "Current thread 0x")):
                 blocks.append([])
             elif blocks and line.strip().startswith("File "):
                 blocks[-1].append(line.strip())
-        main = [b for b in blocks if b and b[-1].endswith(" in <module>")]
+        main = [b for b in blocks if any(f.endswith(" in <module>") for f in b)]
         return main[-1][0] if main else None
 
     def last_error(self) -> str | None:
@@ -380,7 +382,8 @@ def failure_line(name: str, rc: int | None, child: Child, out: Path, rcs: dict) 
     err = child.last_error()
     if err and rc is not None and rc > 0:
         text += f" ({err.strip()})"
-    where = child.stuck_at() if rc is None else None
+    crashed = rc is not None and -rc in CRASH_SIGNALS
+    where = child.stuck_at() if rc is None or crashed else None  # the node's faulthandler dump
     if where:
         text += f" (it was at {where})"
     bag = shlex.quote(str(out))

@@ -41,7 +41,8 @@ so stdout carries only the JSON) and :meth:`RollnoiseNode.write_summary` writes
 rclpy's own signal handlers are not installed (they would shut the context down at the first
 SIGINT, before the drain). SIGUSR1 writes the Python stack of every thread to stderr
 (``faulthandler``): a launcher asks for it before it kills a node that did not stop, so that its
-report says where the node was. Import this module only after :func:`rollnoise_ros.rosenv.prepare`.
+report says where the node was; a fatal signal (a crash in native code) writes them too.
+Import this module only after :func:`rollnoise_ros.rosenv.prepare`.
 """
 
 from __future__ import annotations
@@ -411,6 +412,7 @@ def run(node_class: type[RollnoiseNode], argv=None) -> int:
 
     old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
     faulthandler.register(signal.SIGUSR1, all_threads=True)  # the stacks, for a launcher's report
+    faulthandler.enable(all_threads=True)  # and where a crash (SIGSEGV, SIGABRT, ...) happened
     exit_with_parent()  # after the handlers: the launcher's death stops the node like Ctrl-C
     try:
         try:

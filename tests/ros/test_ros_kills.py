@@ -159,6 +159,24 @@ def test_sigkill_a_node_during_up(victim, tmp_path, procs):
     assert lost_s <= 0.5, lost_s
 
 
+def test_a_node_that_crashes_during_up_says_where(tmp_path, procs):
+    """A crash in native code (SIGSEGV, here sent to the spectra node): the node's faulthandler
+    writes its stacks, and `up`'s one line says where its main thread was."""
+    out = tmp_path / "bag"
+    up, pids = start_up(procs, out)
+    time.sleep(1.0)
+    everything = descendants(up.p.pid)
+    os.kill(pids["spectra"], signal.SIGSEGV)
+    assert up.wait(90) == 1, up.output()
+    errors = [x for x in up.lines if x.startswith("rollnoise: error: ")]
+    assert len(errors) == 1, up.output()
+    assert errors[0].startswith(
+        'rollnoise: error: spectra exited with code -11 (killed by SIGSEGV) (it was at File "'
+    )
+    assert f"the bag {out} is complete up to " in errors[0]
+    assert wait_gone(everything + [up.p.pid]) == [], [cmdline(p) for p in everything if alive(p)]
+
+
 def test_sigkill_the_launcher(tmp_path, procs):
     """The nodes notice that `rollnoise up` is gone and stop like at Ctrl-C: no process
     remains and the bag is complete and indexed."""
