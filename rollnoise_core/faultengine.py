@@ -119,13 +119,70 @@ NO_FAULTS = fk.FaultArrays(
     np.zeros((2, 0, 0)),
     1.0,
     np.zeros((0, 0), np.bool_),
+    np.zeros((0, 1)),
+    np.zeros((0, fk.GROUP + 1)),
+    np.zeros((2, 0, 0)),
+    np.zeros((2, 0, 0)),
+    np.zeros((0, fk.GROUP)),
 )  # the kernel's argument without faults
+
+
+def separation_rows(rows: np.ndarray, rel: np.ndarray, step_m: float, spacing_m: float, n_sep: int):
+    """The periodic track's displacement response at a seat after an impulse at the seat s
+    supports away, for s = 0 .. n_sep - 1 (n_sep, n_lags): the table's rows at +-s spacings,
+    averaged (they agree to the build's rounding, 1e-10 of the largest: the track is
+    symmetric about a seat); zero beyond the table."""
+    out = np.zeros((n_sep, rows.shape[1]))
+    for s in range(n_sep):
+        picked = []
+        for x in (s * spacing_m, -s * spacing_m):
+            r = int(round((x - rel[0]) / step_m))
+            if 0 <= r < rel.size:
+                picked.append(rows[r])
+        if picked:
+            out[s] = sum(picked) / len(picked)
+    return out
+
+
+def spatial_form(sep: np.ndarray, index: np.ndarray):
+    """The spatial form of the faults' effect on each other (faultkernels.py, module
+    docstring): supports at the integer positions ``index`` (from 0), the symmetric Toeplitz
+    matrix of ``sep`` (separation_rows; separations beyond its rows are zero) embedded in a
+    circulant of N = span + s_max supports (s_max the farthest separation with a non-zero
+    row), which makes the product with any force vector the Toeplitz one exactly; its real
+    eigenvalues per lag ``chat`` (n_b, n_lags), ``n_b = N // 2 + 1``, the forward DFT ``fwd``
+    (2, n_b, n_f: cos, -sin) and the inverse ``inv`` (2, n_f, n_b: c_k cos / N, -c_k sin / N,
+    c_k = 2 but for k = 0 and N / 2)."""
+    span = int(index.max()) + 1
+    nonzero = np.flatnonzero(np.abs(sep[:span]).max(axis=1) > 0.0)  # rows beyond sep: zero
+    s_max = int(nonzero.max()) if nonzero.size else 0
+    n = span + s_max
+    k = np.arange(n // 2 + 1)
+    theta = 2.0 * np.pi / n
+    s = np.arange(s_max + 1)
+    weight = np.where(s == 0, 1.0, 2.0)
+    chat = (np.cos(theta * np.outer(k, s)) * weight) @ sep[: s_max + 1]
+    arg = theta * np.outer(k, index)
+    fwd = np.stack([np.cos(arg), -np.sin(arg)])
+    c = np.where((k == 0) | (2 * k == n), 1.0, 2.0) / n
+    inv = np.stack([(np.cos(arg) * c[:, None]).T, (-np.sin(arg) * c[:, None]).T])
+    return chat, fwd, inv
+
+
+def ff_form(n_bins: int, n_near: int) -> str:
+    """``spatial`` where it is cheaper than the direct pairs, else ``direct``. A bin costs 2
+    multiply-adds per lag against a pair's 1, and the forces' transform and its inverse each
+    sample: three voided sleepers in a row (3 bins, 9 pairs) ran 3 % slower spatial, 20 varied
+    supports (20 bins, 400 pairs) 34 % faster (docs/engine.md §6)."""
+    return "spatial" if 3 * n_bins < n_near else "direct"
 
 
 class FaultSet:
     """The support faults of a scenario, as the harmonic engine runs them (module docstring).
 
-    ``ring_len``: the length of the wheels' rings, which the faults' rings share."""
+    ``ring_len``: the length of the wheels' rings, which the faults' rings share. The faults'
+    effect on each other goes the cheaper way (:func:`ff_form`; the two agree to rounding:
+    tests/test_faultengine.py)."""
 
     def __init__(self, scenario, fs_hz: float, n_lags: int, ring_len: int, use_cache: bool = True):
         s = scenario
@@ -148,14 +205,17 @@ class FaultSet:
         speed = s.speed_mps if s.kinematics == "moving" else 0.0
         n_f = len(self.supports)
         f2w = along_path(rows, step, speed, fs_hz)
-        ff = np.zeros((n_f, n_f, n_lags))
-        near = np.zeros((n_f, n_f), np.bool_)  # pairs within the reach (the others: zero rows)
-        for a in range(n_f):
-            for g in range(n_f):  # at x_g after an impulse at x_a: g's row at x_a - x_g
-                r = int(round((self.x_m[a] - self.x_m[g] - rel[0]) / step))
-                if 0 <= r < rel.size:
-                    ff[a, g] = rows[r]
-                    near[a, g] = bool(rows[r].any())
+        index = np.array(self.supports) - min(self.supports)
+        n_sep = min(int(index.max()) + 1, int(max(-rel[0], rel[-1]) / d) + 2)  # then zero rows
+        sep = np.vstack([separation_rows(rows, rel, step, d, n_sep), np.zeros((1, n_lags))])
+        ff = sep[np.minimum(np.abs(index[:, None] - index[None, :]), n_sep)]  # at x_g after x_a
+        near = np.abs(ff).max(axis=2) > 0.0  # pairs within the reach (the others: zero rows)
+        chat, fwd, inv = spatial_form(sep, index)
+        self.ff_form = ff_form(chat.shape[0], int(near.sum()))
+        if self.ff_form == "direct":
+            chat, fwd, inv = chat[:0], fwd[:, :0], inv[:, :, :0]
+        else:
+            near = np.zeros_like(near)
         law, pad, bal, state = _laws(s, self.supports, factors, 1.0 / fs_hz)
         self.unstable_poles = supportloop.unstable_poles(ff, law, pad, bal, 1.0 / fs_hz)
         if self.unstable_poles:
@@ -196,6 +256,11 @@ class FaultSet:
             np.zeros((2, n_f, 0)),
             1.0 / fs_hz,
             near,
+            np.zeros((2 * chat.shape[0], ring_len)),
+            np.pad(chat, ((0, 0), (0, fk.GROUP))),
+            fwd,
+            inv,
+            np.zeros((2 * chat.shape[0], fk.GROUP)),
         )
         off = [abs(ff[a, g, 0]) / abs(ff[a, a, 0]) for a in range(n_f) for g in range(n_f) if g != a]
         self.cross_lag0 = max(off, default=0.0)  # left out of the same-sample solve (faultkernels)
@@ -209,10 +274,13 @@ class FaultSet:
     def carry_from(self, old: FaultSet) -> None:
         """Keep the supports' states, the rings and the rest mode of ``old`` (a change of speed
         or track)."""
-        ring = np.zeros_like(self.arrays.ring)
-        n = min(ring.shape[1], old.arrays.ring.shape[1])
-        ring[:, :n] = old.arrays.ring[:, :n]
-        self.arrays = self.arrays._replace(ring=ring, state=old.arrays.state, mode=old.arrays.mode)
+        rings = {}
+        for name in ("ring", "sring"):  # the same form: it depends on the supports and the reach
+            rings[name] = np.zeros_like(getattr(self.arrays, name))
+            kept = getattr(old.arrays, name)
+            n = min(rings[name].shape[1], kept.shape[1])
+            rings[name][:, :n] = kept[:, :n]
+        self.arrays = self.arrays._replace(**rings, state=old.arrays.state, mode=old.arrays.mode)
 
     def for_call(self, x: np.ndarray) -> fk.FaultArrays:
         """The arrays for one kernel call over wheel positions ``x`` (n_w, n) [m]."""
@@ -263,4 +331,5 @@ class FaultSet:
             "fault_reach_m": FAULT_REACH_M,
             "fault_truncation": self.truncation,
             "fault_cross_lag0": self.cross_lag0,
+            "faults_on_each_other": self.ff_form,
         }

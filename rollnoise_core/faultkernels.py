@@ -16,6 +16,18 @@ The periodic track carries the rest, through three tables of its displacement re
   one table each for all faults (every support sits at bay phase 0; rows relative to x0_f);
 * ``ff[f, g, j]``: at x_g after an impulse at x_f.
 
+**The faults on each other** (``ff``) go one of two ways, whichever costs fewer multiply-adds
+(faultengine.FaultSet): *direct*, one pass per pair within reach (``near``), or *spatial*: every
+corrected support sits at a seat of the one periodic track, so ``ff`` depends only on the
+supports' separation s (a Toeplitz matrix in the supports, symmetric: ``ff(s) = ff(-s)``). Embedded
+in a circulant of N >= span + s_max supports it is diagonal in the spatial DFT over the
+supports' indices: ``chat[k, j] = sum_s ff(s, j) cos(2 pi k s / N)`` is real, and per sample the
+forces' DFT ``X_k = sum_f Phi_f exp(-2 pi i k s_f / N)`` (``sfwd``) is scattered into one complex
+ring per bin k <= N/2 (``sring``: rows 2k and 2k + 1 its real and imaginary parts); the
+displacement at fault g is ``sum_k Re(sinv[g, k] S_k)``, added into its ring at the start of the
+sample (:func:`begin`). That is 2 multiply-adds per lag and bin against 1 per lag and pair: a
+stretch of 20 varied supports has 400 pairs within reach and 20 bins.
+
 Per sample (:func:`begin`, :func:`wheel_terms` and :func:`wheel_force` per wheel, :func:`finish`):
 the support's affine law R = rho0 + rho1 u on its current branch gives the part of Phi_f
 that the wheel's own same-sample force makes (``w2f`` at lag 0), so the wheel's contact
@@ -42,9 +54,14 @@ GROUP = 4  # the samples whose later lags go into the rings in one pass (kernels
 # rows (3, n_f, max(n_w, n_f), GROUP) int64 and wts (5, ...) float: the group's records for
 # group_pass (wheel -> fault rows and their two weights, fault -> wheel likewise, fault ->
 # fault: one row and weight); near: (n_f, n_f)
-# bool, the pairs whose ff row is not zero (within the reach): the others get no pass
+# bool, the pairs whose ff row is not zero (within the reach) that get a direct pass (none in
+# the spatial form); the spatial form (module docstring): sring (2 n_b, ring length), chat
+# (n_b, n_lags + GROUP), sfwd (2, n_b, n_f), sinv (2, n_f, n_b), swts (2 n_b, GROUP) the
+# group's bin inputs (n_b = 0: the direct form)
 FaultArrays = namedtuple(
-    "FaultArrays", "w2f f2w ff x0 step law pad bal state ring acc coef rows wts mode x out dt near"
+    "FaultArrays",
+    "w2f f2w ff x0 step law pad bal state ring acc coef rows wts mode x out dt near "
+    "sring chat sfwd sinv swts",
 )
 C_D0 = 0  # rho0_h - rho0_f
 C_D1 = 1  # rho1_h - rho1_f
@@ -138,11 +155,15 @@ def _set_coef(law, pad, bal, state, coef, ff, f, closed, dt):
 
 
 @njit(cache=True, inline="always")
-def begin(w2f, x0, step, law, pad, bal, state, coef, ff, ring, acc, mode, xs, i, g, active, dt):
-    """Start of sample i (absolute index g): whether the faults take part. They rest (skipped,
-    force 0) from the start until a wheel comes within reach, and again once no wheel has been
-    within reach of any of them for ``mode[M_REST]`` samples, when their states and rings are
-    set back to rest. Otherwise each fault's law on its current branch, no wheel force yet."""
+def begin(
+    w2f, x0, step, law, pad, bal, state, coef, ff, ring, acc, mode, xs, i, g, active, dt, sring, sinv, hk
+):
+    """Start of sample i (absolute index g, ring slot hk): whether the faults take part. They
+    rest (skipped, force 0) from the start until a wheel comes within reach, and again once no
+    wheel has been within reach of any of them for ``mode[M_REST]`` samples, when their states
+    and rings are set back to rest. Otherwise each fault's law on its current branch, no wheel
+    force yet, and in the spatial form the faults' effect on each other at this sample from
+    their rings of bins into their own rings."""
     n_f, n_rows = law.shape[0], w2f.shape[1] - 2
     for a in range(xs.shape[0]):
         if active[a]:
@@ -157,11 +178,16 @@ def begin(w2f, x0, step, law, pad, bal, state, coef, ff, ring, acc, mode, xs, i,
                 state[f, m] = 0.0
                 state[f, m, sp.ST_CLOSED] = 0.0 if law[f, m, sp.LW_KIND] == sp.ONE_SIDED else 1.0
         ring[:] = 0.0
+        sring[:] = 0.0
         mode[M_IDLE] = 1.0
         return False
     for f in range(n_f):
         _set_coef(law, pad, bal, state, coef, ff, f, state[f, 1, sp.ST_CLOSED] != 0.0, dt)
         acc[f] = 0.0
+        u = 0.0
+        for k in range(sinv.shape[2]):
+            u += sinv[0, f, k] * sring[2 * k, hk] + sinv[1, f, k] * sring[2 * k + 1, hk]
+        ring[f, hk] += u
     return True
 
 
@@ -221,11 +247,16 @@ def finish(
     i,
     rings,
     active,
+    sring,
+    chat,
+    sfwd,
+    swts,
 ):
     """End of sample i, sample k of the group (ring slot hk; wheel positions ``xs[:, i]``):
     every fault's force into ``out``, its law advanced, and its effect on the wheels'
-    ``rings`` and the faults' from lag 1 on: inside the group directly, the rest recorded for
-    :func:`group_pass` (lag 0 is in the wheels' solve, :func:`wheel_terms`)."""
+    ``rings`` and the faults' from lag 1 on (directly, or through the bins' rings ``sring``):
+    inside the group directly, the rest recorded for :func:`group_pass` (lag 0 is in the
+    wheels' solve, :func:`wheel_terms`)."""
     n_f = law.shape[0]
     for f in range(n_f):
         u_known = ring[f, hk] + acc[f]
@@ -259,20 +290,50 @@ def finish(
             for j in range(1, GROUP - k):
                 rings[a, hk + j] += ca * f2w[0, b, j] + cb * f2w[0, b + 1, j]
             rows[1, f, a, k], wts[2, f, a, k], wts[3, f, a, k] = b, ca, cb
+    for kb in range(chat.shape[0]):  # the spatial form: the forces' DFT into the bins' rings
+        re, im = 0.0, 0.0
+        for f in range(n_f):
+            re += sfwd[0, kb, f] * out[0, f, i]
+            im += sfwd[1, kb, f] * out[0, f, i]
+        for j in range(1, GROUP - k):
+            sring[2 * kb, hk + j] += re * chat[kb, j]
+            sring[2 * kb + 1, hk + j] += im * chat[kb, j]
+        swts[2 * kb, k], swts[2 * kb + 1, k] = re, im
+
+
+@njit(cache=True, inline="always", fastmath={"contract"})
+def _spatial_pass(sring, chat, swts, hh, n):
+    """The spatial form's :func:`_pass_row`: each bin's complex input of the group's samples
+    into its ring, ``sring[2 kb + c, hh + p] += sum_k swts[2 kb + c, k] chat[kb, G + p - k]``."""
+    hp = uint64(hh)
+    for kb in range(chat.shape[0]):
+        r, i = 2 * kb, 2 * kb + 1
+        a0, a1, a2, a3 = swts[r, 0], swts[r, 1], swts[r, 2], swts[r, 3]
+        b0, b1, b2, b3 = swts[i, 0], swts[i, 1], swts[i, 2], swts[i, 3]
+        for p in range(uint64(n)):
+            t0, t1 = chat[kb, p + uint64(4)], chat[kb, p + uint64(3)]
+            t2, t3 = chat[kb, p + uint64(2)], chat[kb, p + uint64(1)]
+            sring[r, hp + p] += a0 * t0 + a1 * t1 + a2 * t2 + a3 * t3
+            sring[i, hp + p] += b0 * t0 + b1 * t1 + b2 * t2 + b3 * t3
+    swts[:] = 0.0
 
 
 @njit(cache=True, inline="always")
-def group_pass(w2f, f2w, ff, ring, rows, wts, hh, rings):
+def group_pass(w2f, f2w, ff, ring, rows, wts, hh, rings, sring, chat, swts):
     """After a group (its next ring slot hh): the recorded lags from the group's end on,
-    wheels into faults, faults into wheels and faults into faults; the records reset to zero
-    weights on the tables' zero rows."""
+    wheels into faults, faults into wheels and faults into faults (the pairs within reach, or
+    the spatial form's bins); the records reset to zero weights on the tables' zero rows."""
     n_f, n_w, n = ring.shape[0], rings.shape[0], w2f.shape[2] - GROUP - 1
+    direct = chat.shape[0] == 0
     for f in range(n_f):
         for a in range(n_w):
             _pass(ring, f, hh, w2f, 0, rows, wts, 0, 0, f, a, n)
             _pass(rings, a, hh, f2w, 0, rows, wts, 1, 2, f, a, n)
-        for g in range(n_f):
-            _pass_row(ring, g, hh, ff, f, rows, wts, 2, 4, f, g, n)
+        if direct:
+            for g in range(n_f):
+                _pass_row(ring, g, hh, ff, f, rows, wts, 2, 4, f, g, n)
+    if not direct:
+        _spatial_pass(sring, chat, swts, hh, n)
     reset(rows, wts, w2f.shape[1] - 2, ff.shape[1] - 1)
 
 
@@ -286,7 +347,8 @@ def reset(rows, wts, zero_row, zero_ff):
 
 @njit(cache=True, inline="always")
 def shift(ring, h, keep):
-    """The faults' rings back to the start with the wheels' (kernels.run_harmonic)."""
+    """The faults' rings (or their bins' rings) back to the start with the wheels'
+    (kernels.run_harmonic)."""
     for f in range(ring.shape[0]):
         ring[f, :keep] = ring[f, h : h + keep]
         ring[f, keep:] = 0.0

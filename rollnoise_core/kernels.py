@@ -441,6 +441,7 @@ def run_harmonic(model, inp, head, banks, wheel, params, state, out, faults):
     f_state, f_ring, f_acc, f_coef = faults.state, faults.ring, faults.acc, faults.coef
     f_rows, f_wts, f_mode, f_x, f_out = faults.rows, faults.wts, faults.mode, faults.x, faults.out
     f_step, f_dt, f_near = faults.step[0], faults.dt, faults.near
+    f_sring, f_chat, f_sfwd, f_sinv, f_swts = faults.sring, faults.chat, faults.sfwd, faults.sinv, faults.swts
     n_f = f_law.shape[0]
     live = False  # the faults take part in this sample (faultkernels.begin)
     y_tail = np.zeros(n_w)
@@ -493,7 +494,7 @@ def run_harmonic(model, inp, head, banks, wheel, params, state, out, faults):
             if n_f:
                 live = fk.begin(
                     f_w2f, f_x0, f_step, f_law, f_pad, f_bal, f_state, f_coef, f_ff, f_ring, f_acc,
-                    f_mode, f_x, i, g, active, f_dt,
+                    f_mode, f_x, i, g, active, f_dt, f_sring, f_sinv, h + k,
                 )  # fmt: skip
                 group_live |= live
             for a in range(n_w):
@@ -570,7 +571,8 @@ def run_harmonic(model, inp, head, banks, wheel, params, state, out, faults):
             if live:
                 fk.finish(
                     f_f2w, f_ff, f_near, f_x0, f_step, f_law, f_pad, f_bal, f_state, f_coef, f_ring,
-                    f_acc, f_rows, f_wts, f_x, f_out, f_dt, h + k, k, i, ring, active,
+                    f_acc, f_rows, f_wts, f_x, f_out, f_dt, h + k, k, i, ring, active, f_sring,
+                    f_chat, f_sfwd, f_swts,
                 )  # fmt: skip
             slot += 1
             if slot == hist_n:
@@ -608,7 +610,7 @@ def run_harmonic(model, inp, head, banks, wheel, params, state, out, faults):
                     cb[k] = 0.0
                 _scatter(ring[a], hh, xtable[c], xrows, ca, cb, lo, hi)
         if group_live:
-            fk.group_pass(f_w2f, f_f2w, f_ff, f_ring, f_rows, f_wts, hh, ring)
+            fk.group_pass(f_w2f, f_f2w, f_ff, f_ring, f_rows, f_wts, hh, ring, f_sring, f_chat, f_swts)
         h += GROUP
         if h >= block:
             for a in range(n_w):
@@ -616,6 +618,7 @@ def run_harmonic(model, inp, head, banks, wheel, params, state, out, faults):
                 ring[a, keep:] = 0.0
             if n_f:
                 fk.shift(f_ring, h, keep)
+                fk.shift(f_sring, h, keep)
             h = 0
     head.index[0] = h
     return lost
