@@ -1,0 +1,80 @@
+"""The faults' effect on each other (rollnoise_core/faultengine.py, faultkernels.py; docs/engine.md
+§6): the spatial form against the Toeplitz sum it replaces, and a run in either form."""
+
+import numpy as np
+import pytest
+
+import rollnoise_core as rc
+from rollnoise_core import faultengine
+from rollnoise_core.supportfaults import VoidedSleeper
+from rollnoise_core.timedomain import Simulator
+from rollnoise_core.variability import SupportVariability
+
+
+@pytest.mark.parametrize(
+    "index, reach",
+    [
+        ([0, 1, 2], 5),  # every separation within reach
+        (list(range(20)), 18),  # a varied stretch: the far pairs just within reach
+        (list(range(30)), 7),  # a long stretch, the reach shorter than the span
+        ([0, 3, 4, 11, 12, 13, 25], 9),  # gaps, and pairs beyond the reach
+        ([0], 1),
+    ],
+)
+def test_the_spatial_form_gives_the_toeplitz_sum(index, reach):
+    """Random responses per separation (zero beyond ``reach`` supports) and random forces: the
+    forward transform, the bins' products and the inverse give, at every support, the sum
+    over the other supports of the response at their separation times their force, to
+    rounding."""
+    rng = np.random.default_rng(len(index) + reach)
+    index = np.array(index)
+    n_lags = 7
+    sep = np.zeros((int(index.max()) + 1, n_lags))
+    sep[: reach + 1] = rng.standard_normal((min(reach + 1, sep.shape[0]), n_lags))
+    chat, fwd, inv = faultengine.spatial_form(sep, index)
+    phi = rng.standard_normal(index.size)
+    x = fwd @ phi  # (2, n_b): real and imaginary parts of the forces' transform
+    u = inv[0] @ (chat * x[0][:, None]) + inv[1] @ (chat * x[1][:, None])  # (n_f, n_lags)
+    exact = np.zeros_like(u)
+    for g in range(index.size):
+        for f in range(index.size):
+            exact[g] += sep[abs(index[g] - index[f])] * phi[f]
+    np.testing.assert_allclose(u, exact, rtol=0, atol=1e-12 * np.abs(exact).max())
+    assert chat.shape[0] <= (int(index.max()) + 1 + reach) // 2 + 1  # N = span + s_max
+
+
+def _stretch():
+    s = rc.case("stiff-200")
+    v = SupportVariability(25, 12, 0.3, 0.3, 0.1, 1.0, 2, s.track.spacing_m)
+    return s.replace(support_variability=v, support_faults=(VoidedSleeper(30, 1e-3),))
+
+
+def _run(s):
+    """From the start until the wheelset is 2 m past the stretch, in chunks of 4096."""
+    sim = Simulator(s, seed=3)
+    n = int((37 * s.track.spacing_m + 2.0 - sim.x_start) / s.speed_mps * sim.fs)
+    data, phi = [], []
+    for _ in range(-(-n // 4096)):
+        data.append(sim.advance(4096).chunk.data)
+        phi.append(sim._rail.faults.forces[0])
+    return sim._rail.faults, np.hstack(data), np.hstack(phi)
+
+
+def test_both_forms_give_the_same_run(monkeypatch):
+    """12 varied supports and a voided sleeper among them (the cheaper form there is the
+    spatial one; three voided sleepers alone keep the direct pairs): the wheelset's channels and
+    the correction forces agree between the two forms to rounding, while the wheelset crosses
+    the stretch."""
+    s = _stretch()
+    spatial, a, phi_a = _run(s)
+    assert spatial.ff_form == "spatial"
+    monkeypatch.setattr(faultengine, "ff_form", lambda n_bins, n_near: "direct")
+    direct, b, phi_b = _run(s)
+    assert direct.ff_form == "direct"
+    assert np.abs(phi_a).max() > 1e3  # the supports carry the load
+    np.testing.assert_allclose(phi_a, phi_b, rtol=0, atol=1e-9 * np.abs(phi_a).max())
+    for c in range(a.shape[0]):
+        np.testing.assert_allclose(a[c], b[c], rtol=0, atol=1e-9 * np.abs(a[c]).max())
+    monkeypatch.undo()
+    voids = rc.case("stiff-200").replace(support_faults=tuple(VoidedSleeper(n, 1e-3) for n in (29, 30, 31)))
+    assert Simulator(voids)._rail.faults.ff_form == "direct"
