@@ -75,10 +75,13 @@ M_REST = 2  # samples without one after which they rest
 
 # The functions take the arrays of FaultArrays one by one (run_harmonic takes them out of the
 # tuple once): a field read from the tuple in the sample loop costs a reference count, 0.5 us
-# per sample and fault, more than the arithmetic.
+# per sample and fault, more than the arithmetic. For the same reason they are compiled apart
+# without the runtime's reference counts (``_nrt=False``; they allocate nothing), not inlined:
+# inlined, every call counted each array argument up and down, atomically, and those counts
+# took a quarter of the run's samples with 23 corrected supports (docs/engine.md §6).
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, _nrt=False)
 def _row(x0, step, n_rows, f, x):
     """Row index and weight of position x in fault f's tables (-1: out of reach)."""
     pos = (x - x0[f]) / step
@@ -88,7 +91,7 @@ def _row(x0, step, n_rows, f, x):
     return b, pos - b
 
 
-@njit(cache=True, inline="always", fastmath={"contract"})
+@njit(cache=True, _nrt=False, fastmath={"contract"})
 def _pass(ring, r, hh, table, t, rows, wts, i_row, i_a, f, a, n):
     """``ring[r, hh + p] += sum_k wts[i_a, f, a, k] table[t, rows_k, G + p - k] +
     wts[i_a + 1, f, a, k] table[t, rows_k + 1, G + p - k]`` for 0 <= p < n, rows_k =
@@ -126,7 +129,7 @@ def _pass(ring, r, hh, table, t, rows, wts, i_row, i_a, f, a, n):
         )
 
 
-@njit(cache=True, inline="always", fastmath={"contract"})
+@njit(cache=True, _nrt=False, fastmath={"contract"})
 def _pass_row(ring, r, hh, table, t, rows, wts, i_row, i_a, f, a, n):
     """:func:`_pass` for a table read at one row per sample, not blended (``ff``: the other
     fault is at a fixed position): ``ring[r, hh + p] += sum_k wts[i_a, f, a, k] table[t,
@@ -145,7 +148,7 @@ def _pass_row(ring, r, hh, table, t, rows, wts, i_row, i_a, f, a, n):
         )
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, _nrt=False)
 def _set_coef(law, pad, bal, state, coef, ff, f, closed, dt):
     h0, h1, _, _ = sp.coefficients(law, pad, bal, state, f, 0, True, dt)
     r0, r1, _, _ = sp.coefficients(law, pad, bal, state, f, 1, closed, dt)
@@ -154,7 +157,7 @@ def _set_coef(law, pad, bal, state, coef, ff, f, closed, dt):
     coef[f, C_CLOSED] = 1.0 if closed else 0.0
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, _nrt=False)
 def begin(
     w2f, x0, step, law, pad, bal, state, coef, ff, ring, acc, mode, xs, i, g, active, dt, sring, sinv, hk
 ):
@@ -191,7 +194,7 @@ def begin(
     return True
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, _nrt=False)
 def wheel_terms(w2f, x0, step, coef, ring, acc, hk, x):
     """(dy, dc) for a wheel at x about to be solved: the rail displacement the faults add
     at this sample from what is known, and their same-sample compliance [m/N]."""
@@ -208,7 +211,7 @@ def wheel_terms(w2f, x0, step, coef, ring, acc, hk, x):
     return dy, dc
 
 
-@njit(cache=True, inline="always", fastmath={"contract"})
+@njit(cache=True, _nrt=False, fastmath={"contract"})
 def wheel_force(w2f, x0, step, ring, acc, rows, wts, hk, k, a, x, force):
     """Wheel a's force of sample k of the group into the faults' displacements: lag 0 now,
     the lags inside the group directly, the rest recorded for :func:`group_pass`."""
@@ -223,7 +226,7 @@ def wheel_force(w2f, x0, step, ring, acc, rows, wts, hk, k, a, x, force):
         rows[0, f, a, k], wts[0, f, a, k], wts[1, f, a, k] = b, ca, cb
 
 
-@njit(cache=True, inline="always", fastmath={"contract"})
+@njit(cache=True, _nrt=False, fastmath={"contract"})
 def finish(
     f2w,
     ff,
@@ -301,7 +304,7 @@ def finish(
         swts[2 * kb, k], swts[2 * kb + 1, k] = re, im
 
 
-@njit(cache=True, inline="always", fastmath={"contract"})
+@njit(cache=True, _nrt=False, fastmath={"contract"})
 def _spatial_pass(sring, chat, swts, hh, n):
     """The spatial form's :func:`_pass_row`: each bin's complex input of the group's samples
     into its ring, ``sring[2 kb + c, hh + p] += sum_k swts[2 kb + c, k] chat[kb, G + p - k]``."""
@@ -318,7 +321,7 @@ def _spatial_pass(sring, chat, swts, hh, n):
     swts[:] = 0.0
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, _nrt=False)
 def group_pass(w2f, f2w, ff, ring, rows, wts, hh, rings, sring, chat, swts):
     """After a group (its next ring slot hh): the recorded lags from the group's end on,
     wheels into faults, faults into wheels and faults into faults (the pairs within reach, or
@@ -337,7 +340,7 @@ def group_pass(w2f, f2w, ff, ring, rows, wts, hh, rings, sring, chat, swts):
     reset(rows, wts, w2f.shape[1] - 2, ff.shape[1] - 1)
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def reset(rows, wts, zero_row, zero_ff):
     """No recorded lags: every weight zero, every row a zero row of its table."""
     wts[:] = 0.0
@@ -345,7 +348,7 @@ def reset(rows, wts, zero_row, zero_ff):
     rows[2] = zero_ff
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def shift(ring, h, keep):
     """The faults' rings (or their bins' rings) back to the start with the wheels'
     (kernels.run_harmonic)."""

@@ -71,12 +71,13 @@ def rest_state(n_pad: int, n_ballast: int, kind: int) -> np.ndarray:
     return st
 
 
-# The kernels index the arrays of all faults (law (n_f, 2, N_LW), arms (n_f, 2, 2, n), states
+# Compiled without reference counts (``_nrt=False``: faultkernels.py says why). The kernels
+# index the arrays of all faults (law (n_f, 2, N_LW), arms (n_f, 2, 2, n), states
 # (n_f, 2, N_ST + n_pad + n_ballast)) at fault f and model m (0: healthy, 1: faulted): no
 # views, whose reference counts cost more than the arithmetic in the engine's sample loop.
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, _nrt=False)
 def _arm_sums(arms, st, f, m, lo, x_prev):
     """sum a_i q_i - kappa_i x_prev and sum kappa_i over the arms of ``arms[f, m]``, whose
     states start at ST_ARMS + lo."""
@@ -87,7 +88,7 @@ def _arm_sums(arms, st, f, m, lo, x_prev):
     return known, gain
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, _nrt=False)
 def coefficients(law, pad, bal, st, f, m, closed, dt):
     """``(rho0, rho1, sigma0, sigma1)``: R_n = rho0 + rho1 u_n and s_n = sigma0 + sigma1 u_n
     for the step of support (f, m) from its state with the ballast branch ``closed`` (module
@@ -113,7 +114,7 @@ def coefficients(law, pad, bal, st, f, m, closed, dt):
     return p_known - kp * sigma0, kp * (1.0 - sigma1), sigma0, sigma1
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, _nrt=False)
 def commit(law, pad, bal, st, f, m, closed, u, dt):
     """Advance support (f, m) by one step with rail displacement ``u`` on branch ``closed``;
     returns its force R."""
@@ -149,7 +150,7 @@ def commit(law, pad, bal, st, f, m, closed, u, dt):
     return p
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, _nrt=False)
 def consistent(law, f, m, sigma0, sigma1, u, closed) -> bool:
     """Is branch ``closed`` of support (f, m) consistent with the sleeper displacement it
     gives for ``u``?"""
