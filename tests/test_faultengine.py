@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 
 import rollnoise_core as rc
-from rollnoise_core import faultengine
-from rollnoise_core.supportfaults import VoidedSleeper
+from rollnoise_core import faultengine, trackside
+from rollnoise_core.supportfaults import FAULT_REACH_M, VoidedSleeper
 from rollnoise_core.timedomain import Simulator
 from rollnoise_core.variability import SupportVariability
 
@@ -78,3 +78,24 @@ def test_both_forms_give_the_same_run(monkeypatch):
     monkeypatch.undo()
     voids = rc.case("stiff-200").replace(support_faults=tuple(VoidedSleeper(n, 1e-3) for n in (29, 30, 31)))
     assert Simulator(voids)._rail.faults.ff_form == "direct"
+
+
+def test_the_responses_are_symmetric_about_a_seat():
+    """What the spatial form (and the direct pairs, built from the same rows) takes as given:
+    on the periodic track the seat's response after an impulse s supports ahead equals that
+    after one s supports behind, for every separation within the reach, and separation_rows
+    averages the two."""
+    tr = rc.case("stiff-200").track
+    spec = trackside.SensorTableSpec(0.0, 25600.0, 1024, FAULT_REACH_M)
+    table, _ = trackside.sensor_table(tr, spec)
+    rows = table["rows"] * faultengine.reach_taper(table["rel"])[:, None]
+    rel, step, d = table["rel"], tr.spacing_m / spec.phases, tr.spacing_m
+    n_sep = int(FAULT_REACH_M / d) + 1
+    sep = faultengine.separation_rows(rows, rel, step, d, n_sep)
+    big = np.abs(rows).max()
+    for s in range(n_sep):
+        ahead, behind = (rows[int(round((x - rel[0]) / step))] for x in (s * d, -s * d))
+        if s * d < FAULT_REACH_M - faultengine.TAPER_M:  # before the taper: not a zero row
+            assert np.abs(ahead).max() > 1e-3 * big
+        np.testing.assert_allclose(ahead, behind, rtol=0, atol=1e-8 * big)
+        np.testing.assert_allclose(sep[s], 0.5 * (ahead + behind), rtol=0, atol=1e-15 * big)
