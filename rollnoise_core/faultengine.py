@@ -166,7 +166,7 @@ def spatial_form(sep: np.ndarray, index: np.ndarray):
     fwd = np.stack([np.cos(arg), -np.sin(arg)])
     c = np.where((k == 0) | (2 * k == n), 1.0, 2.0) / n
     inv = np.stack([(np.cos(arg) * c[:, None]).T, (-np.sin(arg) * c[:, None]).T])
-    return chat, fwd, inv
+    return chat, fwd, np.ascontiguousarray(inv)  # stacked transposes: not C-ordered
 
 
 def ff_form(n_bins: int, n_near: int) -> str:

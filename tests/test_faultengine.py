@@ -1,6 +1,7 @@
 """The faults' effect on each other (rollnoise_core/faultengine.py, faultkernels.py; docs/engine.md
 §6): the spatial form against the Toeplitz sum it replaces, and a run in either form."""
 
+import numba
 import numpy as np
 import pytest
 
@@ -99,3 +100,16 @@ def test_the_responses_are_symmetric_about_a_seat():
             assert np.abs(ahead).max() > 1e-3 * big
         np.testing.assert_allclose(ahead, behind, rtol=0, atol=1e-8 * big)
         np.testing.assert_allclose(sep[s], 0.5 * (ahead + behind), rtol=0, atol=1e-15 * big)
+
+
+def test_the_faults_share_the_kernels_signature():
+    """Both forms pass the kernel arrays of the types of NO_FAULTS, which the warm-up compiles
+    (rollnoise_core/warmup.py): a run with faults loads the cached kernel rather than compiling
+    its own, whose last bits could differ from every other process's."""
+    for s in (_stretch(), _stretch().replace(support_variability=None)):
+        faults = Simulator(s)._rail.faults
+        arrays = faults.for_call(np.zeros((1, 8)))
+        for name in arrays._fields:
+            got = numba.typeof(getattr(arrays, name))
+            want = numba.typeof(getattr(faultengine.NO_FAULTS, name))
+            assert got == want, f"{faults.ff_form} form, {name}: {got} (the warm-up compiles {want})"
