@@ -67,7 +67,8 @@ C_D0 = 0  # rho0_h - rho0_f
 C_D1 = 1  # rho1_h - rho1_f
 C_DEN = 2  # 1 - (rho1_h - rho1_f) ff[f, f, 0]
 C_CLOSED = 3  # the faulted support's branch
-N_C = 4
+C_S0H, C_S1H, C_S0F, C_S1F = 4, 5, 6, 7  # the sleepers' sigma0, sigma1: healthy, faulted
+N_C = 8
 M_IDLE = 0  # mode: the faults rest (begin)
 M_NEAR = 1  # the last sample with a wheel within their reach
 M_REST = 2  # samples without one after which they rest
@@ -150,8 +151,10 @@ def _pass_row(ring, r, hh, table, t, rows, wts, i_row, i_a, f, a, n):
 
 @njit(cache=True, _nrt=False)
 def _set_coef(law, pad, bal, state, coef, ff, f, closed, dt):
-    h0, h1, _, _ = sp.coefficients(law, pad, bal, state, f, 0, True, dt)
-    r0, r1, _, _ = sp.coefficients(law, pad, bal, state, f, 1, closed, dt)
+    """Both supports' affine laws for this sample (supports.coefficients), kept in ``coef``
+    for the solve, the branch check and the step."""
+    h0, h1, coef[f, C_S0H], coef[f, C_S1H] = sp.coefficients(law, pad, bal, state, f, 0, True, dt)
+    r0, r1, coef[f, C_S0F], coef[f, C_S1F] = sp.coefficients(law, pad, bal, state, f, 1, closed, dt)
     coef[f, C_D0], coef[f, C_D1] = h0 - r0, h1 - r1
     coef[f, C_DEN] = 1.0 - coef[f, C_D1] * ff[f, f, 0]
     coef[f, C_CLOSED] = 1.0 if closed else 0.0
@@ -266,14 +269,13 @@ def finish(
         closed = coef[f, C_CLOSED] != 0.0
         phi = (coef[f, C_D0] + coef[f, C_D1] * u_known) / coef[f, C_DEN]
         u = u_known + ff[f, f, 0] * phi
-        _, _, s0, s1 = sp.coefficients(law, pad, bal, state, f, 1, closed, dt)
-        if not sp.consistent(law, f, 1, s0, s1, u, closed):
+        if not sp.consistent(law, f, 1, coef[f, C_S0F], coef[f, C_S1F], u, closed):
             closed = not closed
             _set_coef(law, pad, bal, state, coef, ff, f, closed, dt)
             phi = (coef[f, C_D0] + coef[f, C_D1] * u_known) / coef[f, C_DEN]
             u = u_known + ff[f, f, 0] * phi
-        r_h = sp.commit(law, pad, bal, state, f, 0, True, u, dt)
-        r_f = sp.commit(law, pad, bal, state, f, 1, closed, u, dt)
+        r_h = sp.commit(law, pad, bal, state, f, 0, True, u, coef[f, C_S0H], coef[f, C_S1H], dt)
+        r_f = sp.commit(law, pad, bal, state, f, 1, closed, u, coef[f, C_S0F], coef[f, C_S1F], dt)
         phi = r_h - r_f
         out[0, f, i] = phi
         out[1, f, i] = r_f

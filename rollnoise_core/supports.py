@@ -115,13 +115,13 @@ def coefficients(law, pad, bal, st, f, m, closed, dt):
 
 
 @njit(cache=True, _nrt=False)
-def commit(law, pad, bal, st, f, m, closed, u, dt):
+def commit(law, pad, bal, st, f, m, closed, u, sigma0, sigma1, dt):
     """Advance support (f, m) by one step with rail displacement ``u`` on branch ``closed``;
-    returns its force R."""
+    returns its force R. ``sigma0, sigma1``: the sleeper's affine law from
+    :func:`coefficients` of the same state and branch (computed once per step by the caller)."""
     if law[f, m, LW_KIND] == NONE:
         return 0.0
     n_p = pad.shape[3]
-    _, _, sigma0, sigma1 = coefficients(law, pad, bal, st, f, m, closed, dt)
     s = sigma0 + sigma1 * u
     e = u - s
     p = law[f, m, LW_KP0] * e

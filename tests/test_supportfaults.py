@@ -31,7 +31,9 @@ def _step(arrays, u, dt=1.0 / FS):
     _, _, s0, s1 = supports.coefficients(law, pad, bal, st, 0, 0, closed, dt)
     switch = not supports.consistent(law, 0, 0, s0, s1, u, closed)
     closed ^= switch
-    return supports.commit(law, pad, bal, st, 0, 0, closed, u, dt), switch and closed
+    if switch:
+        _, _, s0, s1 = supports.coefficients(law, pad, bal, st, 0, 0, closed, dt)
+    return supports.commit(law, pad, bal, st, 0, 0, closed, u, s0, s1, dt), switch and closed
 
 
 def _drive(law, pad, bal, u):

@@ -58,13 +58,13 @@ def _loop(fault_set, seconds):
         known = np.einsum("agj,aj->g", ff[:, :, 1 : 1 + past.shape[1]], past)
         for g in range(n_f):
             kick = 1e-6 if (i == 0 and g == 0) else 0.0
-            r0h, r1h, _, _ = supports.coefficients(law, pad, bal, st, g, 0, True, DT)
-            r0f, r1f, _, _ = supports.coefficients(law, pad, bal, st, g, 1, True, DT)
+            r0h, r1h, s0h, s1h = supports.coefficients(law, pad, bal, st, g, 0, True, DT)
+            r0f, r1f, s0f, s1f = supports.coefficients(law, pad, bal, st, g, 1, True, DT)
             f0 = ff[g, g, 0]
             ug = (known[g] + kick + f0 * (r0h - r0f)) / (1.0 - f0 * (r1h - r1f))
             u[g, i] = ug
-            phi[g, i] = supports.commit(law, pad, bal, st, g, 0, True, ug, DT) - supports.commit(
-                law, pad, bal, st, g, 1, True, ug, DT
+            phi[g, i] = supports.commit(law, pad, bal, st, g, 0, True, ug, s0h, s1h, DT) - supports.commit(
+                law, pad, bal, st, g, 1, True, ug, s0f, s1f, DT
             )
     m = int(0.01 * FS)
     return np.abs(u[:, :m]).max(), np.abs(u[:, -m:]).max()
