@@ -231,8 +231,10 @@ class FaultSet:
         tables = np.zeros((2, 1, n_rows + 2, n_lags + fk.GROUP))  # + zero rows and lags
         tables[0, 0, :n_rows, :n_lags] = rows
         tables[1, 0, :n_rows, :n_lags] = f2w
-        ff_padded = np.zeros((n_f, n_f + 2, n_lags + fk.GROUP))  # + zero rows and lags
-        ff_padded[:, :n_f, :n_lags] = ff
+        # + zero rows and lags; the spatial form reads only lag 0 (each support's own response)
+        kept = n_lags if self.ff_form == "direct" else 1
+        ff_padded = np.zeros((n_f, n_f + 2, kept + fk.GROUP))
+        ff_padded[:, :n_f, :kept] = ff[:, :, :kept]
         rec_rows = np.zeros((3, n_f, max(n_w, n_f), fk.GROUP), np.int64)
         rec_wts = np.zeros((5, n_f, max(n_w, n_f), fk.GROUP))
         fk.reset(rec_rows, rec_wts, n_rows, n_f)
