@@ -309,17 +309,20 @@ def finish(
 @njit(cache=True, _nrt=False, fastmath={"contract"})
 def _spatial_pass(sring, chat, swts, hh, n):
     """The spatial form's :func:`_pass_row`: each bin's complex input of the group's samples
-    into its ring, ``sring[2 kb + c, hh + p] += sum_k swts[2 kb + c, k] chat[kb, G + p - k]``."""
+    into its ring, ``sring[2 kb + c, hh + p] += sum_k swts[2 kb + c, k] chat[kb, G + p - k]``.
+    One loop per ring row: with both rows stored in one loop the compiler did not vectorise it
+    (the same sums either way)."""
     hp = uint64(hh)
     for kb in range(chat.shape[0]):
-        r, i = 2 * kb, 2 * kb + 1
-        a0, a1, a2, a3 = swts[r, 0], swts[r, 1], swts[r, 2], swts[r, 3]
-        b0, b1, b2, b3 = swts[i, 0], swts[i, 1], swts[i, 2], swts[i, 3]
-        for p in range(uint64(n)):
-            t0, t1 = chat[kb, p + uint64(4)], chat[kb, p + uint64(3)]
-            t2, t3 = chat[kb, p + uint64(2)], chat[kb, p + uint64(1)]
-            sring[r, hp + p] += a0 * t0 + a1 * t1 + a2 * t2 + a3 * t3
-            sring[i, hp + p] += b0 * t0 + b1 * t1 + b2 * t2 + b3 * t3
+        for r in range(2 * kb, 2 * kb + 2):
+            a0, a1, a2, a3 = swts[r, 0], swts[r, 1], swts[r, 2], swts[r, 3]
+            for p in range(uint64(n)):
+                sring[r, hp + p] += (
+                    a0 * chat[kb, p + uint64(4)]
+                    + a1 * chat[kb, p + uint64(3)]
+                    + a2 * chat[kb, p + uint64(2)]
+                    + a3 * chat[kb, p + uint64(1)]
+                )
     swts[:] = 0.0
 
 
