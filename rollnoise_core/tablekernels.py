@@ -193,7 +193,12 @@ def fir_every(buf, taps_reversed, first, stride, out):
                 out[c, i] += hk * phase[p, o + i]
 
 
-@njit(cache=True, inline="always")
+# The helpers of the sensor kernels are compiled apart without the runtime's reference counts
+# (``_nrt=False``: they allocate nothing), not inlined: inlined, each call counted its array
+# arguments up and down, atomically, per wheel, point and group of samples.
+
+
+@njit(cache=True, _nrt=False)
 def _group_position(force, pos, a, g0, x0, step, rows, ca, cb) -> bool:
     """The table rows of wheel ``a``'s group of GROUP samples from ``g0`` (row ``floor((pos -
     x0) / step)``, not clipped; blended linearly) and its forces split onto them: ``rows``,
@@ -216,7 +221,7 @@ def _group_position(force, pos, a, g0, x0, step, rows, ca, cb) -> bool:
     return True
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, _nrt=False)
 def _group_rows(force, pos, a, g0, x0, step, n_rows, rows, ca, cb) -> bool:
     """:func:`_group_position` on one point's table of ``n_rows`` rows: False also when a
     position lies off them (``0 <= r < n_rows - 1`` fails)."""
@@ -319,25 +324,24 @@ def scatter_poles(head, base, res, lam, rel0, step, bay_rows, ring, pring, state
                     rows[k] = at[k] - bay_rows[m]
                     on = on and 0 <= rows[k] < n_rows - 1
                 if on:
-                    _point_group(head, base, res, ring[m], pring[m], h, t, mask, hl, s2, rows, ca, cb)
+                    _point_group(head, base, res, ring, pring, m, h, t, mask, hl, s2, rows, ca, cb)
         nsu = uint64(ns)
-        for m in range(n_p):
-            sm, pm = state[m], pring[m]
+        for m in range(n_p):  # indexed in two dimensions: a row's view costs two reference counts
             for i in range(GROUP):  # the pole states, vectorised over the poles (unsigned indices)
                 q = uint64(((t + i) & mask) * s2)
                 for p in range(nsu):
-                    sr, si = sm[p], sm[nsu + p]
+                    sr, si = state[m, p], state[m, nsu + p]
                     lr, li = lam[p], lam[nsu + p]
-                    sm[p] = lr * sr - li * si + pm[q + p]
-                    sm[nsu + p] = lr * si + li * sr + pm[q + nsu + p]
+                    state[m, p] = lr * sr - li * si + pring[m, q + p]
+                    state[m, nsu + p] = lr * si + li * sr + pring[m, q + nsu + p]
                 for p in range(uint64(s2)):
-                    pm[q + p] = 0.0
+                    pring[m, q + p] = 0.0
                 y0, y1, y2, y3 = 0.0, 0.0, 0.0, 0.0  # sum_p Re s_p in four lanes, in a fixed order
                 for p in range(0, ns, 4):
-                    y0 += sm[p]
-                    y1 += sm[p + 1]
-                    y2 += sm[p + 2]
-                    y3 += sm[p + 3]
+                    y0 += state[m, p]
+                    y1 += state[m, p + 1]
+                    y2 += state[m, p + 2]
+                    y3 += state[m, p + 3]
                 out[m, g0 + i] = ring[m, h + i] + ((y0 + y1) + (y2 + y3))
         h += GROUP
         t = (t + GROUP) & mask
@@ -350,16 +354,18 @@ def scatter_poles(head, base, res, lam, rel0, step, bay_rows, ring, pring, state
     where[1] = t
 
 
-@njit(cache=True, inline="always")
-def _point_group(head, base, res, ring, pring, h, t, mask, hl, s2, rows, ca, cb):
-    """One wheel's group of GROUP samples into one point's rings (:func:`scatter_poles`)."""
+@njit(cache=True, _nrt=False)
+def _point_group(head, base, res, ring, pring, m, h, t, mask, hl, s2, rows, ca, cb):
+    """One wheel's group of GROUP samples into point m's rings (:func:`scatter_poles`; the
+    rings indexed in two dimensions: a row's view in the loop over the wheels and points cost
+    two atomic reference counts each, 14 % of a run with 23 sources)."""
     bs = base[rows[0]]
     common = True
     for i in range(GROUP):
         common = common and base[rows[i]] == bs and base[rows[i] + 1] == bs
     if common:
-        _group_head(ring, uint64(h + bs), head, rows, ca, cb, uint64(hl + 3))
-        _group_tail(pring, uint64(t + bs + hl), uint64(mask), res, rows, ca, cb)
+        _group_head(ring, m, uint64(h + bs), head, rows, ca, cb, uint64(hl + 3))
+        _group_tail(pring, m, uint64(t + bs + hl), uint64(mask), res, rows, ca, cb)
         return
     for i in range(GROUP):
         for side in range(2):
@@ -367,22 +373,22 @@ def _point_group(head, base, res, ring, pring, h, t, mask, hl, s2, rows, ca, cb)
             c = cb[i] if side else ca[i]
             at = uint64(h + i + base[rr])
             for j in range(uint64(hl)):
-                ring[at + j] += c * head[rr, j + uint64(3)]
+                ring[m, at + j] += c * head[rr, j + uint64(3)]
             q = uint64(((t + i + base[rr] + hl) & mask) * s2)
             for p in range(uint64(s2)):
-                pring[q + p] += c * res[rr, p]
+                pring[m, q + p] += c * res[rr, p]
 
 
-@njit(cache=True, inline="always")
-def _group_head(ring, at, head, rows, ca, cb, n):
-    """ring[at + p] += sum_i ca_i head[r_i, 3 + p - i] + cb_i head[r_i + 1, 3 + p - i],
+@njit(cache=True, _nrt=False)
+def _group_head(ring, m, at, head, rows, ca, cb, n):
+    """ring[m, at + p] += sum_i ca_i head[r_i, 3 + p - i] + cb_i head[r_i + 1, 3 + p - i],
     0 <= p < n (sample i of the group at lag p - i; zero columns around the lags)."""
     r0, r1, r2, r3 = uint64(rows[0]), uint64(rows[1]), uint64(rows[2]), uint64(rows[3])
     o = uint64(1)
     a0, a1, a2, a3 = ca[0], ca[1], ca[2], ca[3]
     b0, b1, b2, b3 = cb[0], cb[1], cb[2], cb[3]
     for p in range(n):
-        ring[at + p] += (
+        ring[m, at + p] += (
             a0 * head[r0, p + uint64(3)]
             + b0 * head[r0 + o, p + uint64(3)]
             + a1 * head[r1, p + uint64(2)]
@@ -394,9 +400,9 @@ def _group_head(ring, at, head, rows, ca, cb, n):
         )
 
 
-@njit(cache=True, inline="always")
-def _group_tail(pring, t, mask, res, rows, ca, cb):
-    """The pole inputs of a group with one delay: slot ``t + i`` (mod M) gets
+@njit(cache=True, _nrt=False)
+def _group_tail(pring, m, t, mask, res, rows, ca, cb):
+    """The pole inputs of a group with one delay: point m's slot ``t + i`` (mod M) gets
     ``ca_i res[r_i] + cb_i res[r_i + 1]``."""
     s2 = uint64(res.shape[1])
     r0, r1, r2, r3 = uint64(rows[0]), uint64(rows[1]), uint64(rows[2]), uint64(rows[3])
@@ -408,10 +414,10 @@ def _group_tail(pring, t, mask, res, rows, ca, cb):
     q2 = ((t + uint64(2)) & mask) * s2
     q3 = ((t + uint64(3)) & mask) * s2
     for p in range(s2):  # one slot per loop (the slots do not overlap)
-        pring[q0 + p] += a0 * res[r0, p] + b0 * res[r0 + o, p]
+        pring[m, q0 + p] += a0 * res[r0, p] + b0 * res[r0 + o, p]
     for p in range(s2):
-        pring[q1 + p] += a1 * res[r1, p] + b1 * res[r1 + o, p]
+        pring[m, q1 + p] += a1 * res[r1, p] + b1 * res[r1 + o, p]
     for p in range(s2):
-        pring[q2 + p] += a2 * res[r2, p] + b2 * res[r2 + o, p]
+        pring[m, q2 + p] += a2 * res[r2, p] + b2 * res[r2 + o, p]
     for p in range(s2):
-        pring[q3 + p] += a3 * res[r3, p] + b3 * res[r3 + o, p]
+        pring[m, q3 + p] += a3 * res[r3, p] + b3 * res[r3 + o, p]
