@@ -9,9 +9,10 @@ Both runs simulate the whole passage (from sample 0 until the last wheelset has 
 faults' reach), interleaved chunk by chunk over ``--repeats`` passages so that load on the
 shared machine hits both alike; the minimum per chunk is summed. Prints ns per engine sample of
 each, their ratio, and the share of samples with a wheel within a fault's reach (where the
-faults cost anything). One core.
+faults cost anything). One core. ``--form``: the wheels' transfers to and from the corrected
+supports (faultengine.FORMS; default: the Simulator's).
 
-Run: python benchmarks/bench_faults.py [--repeats N] [--varied N]
+Run: python benchmarks/bench_faults.py [--repeats N] [--varied N] [--form poles|table]
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from rollnoise_core import scenario_file
+from rollnoise_core.faultengine import DEFAULT_FORM, FORMS
 from rollnoise_core.supportfaults import FAULT_REACH_M
 from rollnoise_core.timedomain import Simulator
 from rollnoise_core.variability import SupportVariability
@@ -36,6 +38,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--varied", type=int, default=20)
+    ap.add_argument("--form", choices=FORMS, default=DEFAULT_FORM)
     args = ap.parse_args()
     faulted = scenario_file.load(EXAMPLE)
     uniform = faulted.replace(support_faults=())
@@ -48,9 +51,13 @@ def main() -> None:
     n = int((max(x_f) + FAULT_REACH_M + rear - probe.x_start) / faulted.speed_mps * probe.fs)
     n_chunks = -(-n // CHUNK)
     best = {k: np.full(n_chunks, np.inf) for k in ("uniform", "faults", "varied")}
-    print(f"load {os.getloadavg()[0]:.2f}; {n_chunks * CHUNK} samples per passage, {args.repeats} passages")
+    print(
+        f"load {os.getloadavg()[0]:.2f}; {n_chunks * CHUNK} samples per passage, {args.repeats} passages, "
+        f"{args.form} form"
+    )
     for _ in range(args.repeats):
-        sims = {"uniform": Simulator(uniform), "faults": Simulator(faulted), "varied": Simulator(varied)}
+        made = {"uniform": uniform, "faults": faulted, "varied": varied}
+        sims = {k: Simulator(s, fault_form=args.form) for k, s in made.items()}
         for c in range(n_chunks):
             for name, sim in sims.items():
                 t = time.perf_counter()

@@ -49,6 +49,7 @@ engine: the streaming time-domain model
   railfit      the harmonic engine's rail: head table plus bay-harmonic pole filters, couplings
   railengines  the Simulator's two rail back-ends (table and harmonic) and their loops
   faultengine  support faults, variability and stiffness steps as correction points (tables, laws)
+  faultpoles   the pole form of the wheels' transfers to and from those points (heads, shared poles)
   supportloop  the support-correction loop's stability, checked before a run (Nyquist criterion)
   contactinput the roughness each contact rolls over: synthesis, cross-fades, trailing wheelsets
   seenwheels   which coupling groups of a train are stepped while the trackside sensors see them

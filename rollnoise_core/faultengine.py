@@ -19,7 +19,7 @@ from dataclasses import asdict
 import numpy as np
 
 from . import faultkernels as fk
-from . import supportloop, trackside
+from . import faultpoles, supportloop, trackside, validate
 from . import supports as sp
 from .defects import GroundTruthEvent
 from .supportfaults import (
@@ -34,6 +34,8 @@ from .supportfaults import (
 REST_S = 0.25  # the faults rest once no wheel has been within their reach for this long [s]
 DIVERGED_LOADS = 10.0  # a correction force above this many times the train's weight diverged
 TAPER_M = 2.0  # the last metres of the reach over which the transfers taper to zero [m]
+FORMS = ("poles", "table")  # of the wheels' transfers to and from the faults (FaultSet)
+DEFAULT_FORM = "poles"
 
 
 def reach_taper(rel_m: np.ndarray) -> np.ndarray:
@@ -124,6 +126,9 @@ NO_FAULTS = fk.FaultArrays(
     np.zeros((2, 0, 0)),
     np.zeros((2, 0, 0)),
     np.zeros((0, fk.GROUP)),
+    np.zeros(0),
+    *(np.zeros((0, 0)),) * 4,
+    *(np.zeros((0, fk.GROUP, 0)),) * 2,
 )  # the kernel's argument without faults
 
 
@@ -182,9 +187,19 @@ class FaultSet:
 
     ``ring_len``: the length of the wheels' rings, which the faults' rings share. The faults'
     effect on each other goes the cheaper way (:func:`ff_form`; the two agree to rounding:
-    tests/test_faultengine.py)."""
+    tests/test_faultengine.py). ``form``: the wheels' transfers to and from the faults,
+    ``poles`` (exact heads and a pole tail, faultpoles.py) or ``table`` (the whole tables, the
+    reference); None: DEFAULT_FORM."""
 
-    def __init__(self, scenario, fs_hz: float, n_lags: int, ring_len: int, use_cache: bool = True):
+    def __init__(
+        self,
+        scenario,
+        fs_hz: float,
+        n_lags: int,
+        ring_len: int,
+        use_cache: bool = True,
+        form: str | None = None,
+    ):
         s = scenario
         self.faults, self.fs = s.support_faults, fs_hz
         tr = s.track
@@ -226,11 +241,22 @@ class FaultSet:
                 "Stability); use smaller factors, or a higher fs_hz (51200 Hz raises the limit)"
             )
         n_rows, n_w = rows.shape[0], len(s.wheelsets)
+        self.form = DEFAULT_FORM if form is None else validate.choice("fault_form", form, FORMS)
+        heads, lam, res = n_lags, np.zeros(0), np.zeros((2, n_rows + 2, 0))
+        self.pole_error, self.pole_info = None, None
+        if self.form == "poles":
+            fit, self.pole_info = faultpoles.fit(tr, spec, rows, f2w, speed, TAPER_M, use_cache)
+            heads = faultpoles.head_lags(fs_hz, n_lags)
+            lam = trackside.four_lanes(np.asarray(fit["lam"], float))
+            res = np.zeros((2, n_rows + 2, lam.size))  # + zero rows
+            res[0, :n_rows] = trackside.four_lanes(np.asarray(fit["w2f_res"], float))
+            res[1, :n_rows] = trackside.four_lanes(np.asarray(fit["f2w_res"], float))
+            self.pole_error = tuple(float(e) for e in fit["error"])
         # every support sits at bay phase 0, so all share one w2f and one f2w table (the
         # kernels read row 0 of their first axis)
-        tables = np.zeros((2, 1, n_rows + 2, n_lags + fk.GROUP))  # + zero rows and lags
-        tables[0, 0, :n_rows, :n_lags] = rows
-        tables[1, 0, :n_rows, :n_lags] = f2w
+        tables = np.zeros((2, 1, n_rows + 2, heads + fk.GROUP))  # + zero rows and lags
+        tables[0, 0, :n_rows, :heads] = rows[:, :heads]
+        tables[1, 0, :n_rows, :heads] = f2w[:, :heads]
         # + zero rows and lags; the spatial form reads only lag 0 (each support's own response)
         kept = n_lags if self.ff_form == "direct" else 1
         ff_padded = np.zeros((n_f, n_f + 2, kept + fk.GROUP))
@@ -263,6 +289,13 @@ class FaultSet:
             fwd,
             inv,
             np.zeros((2 * chat.shape[0], fk.GROUP)),
+            lam,
+            res[0],
+            res[1],
+            np.zeros((n_f, lam.size)),
+            np.zeros((n_w, lam.size)),
+            np.zeros((n_f, fk.GROUP, lam.size)),
+            np.zeros((n_w, fk.GROUP, lam.size)),
         )
         off = [abs(ff[a, g, 0]) / abs(ff[a, a, 0]) for a in range(n_f) for g in range(n_f) if g != a]
         self.cross_lag0 = max(off, default=0.0)  # left out of the same-sample solve (faultkernels)
@@ -274,14 +307,16 @@ class FaultSet:
         return len(self.supports)
 
     def carry_from(self, old: FaultSet) -> None:
-        """Keep the supports' states, the rings and the rest mode of ``old`` (a change of speed
-        or track)."""
+        """Keep the supports' states, the rings, the tails' states (the same poles: a change of
+        speed changes only ``f2w``'s residues) and the rest mode of ``old`` (a change of speed)."""
         rings = {}
         for name in ("ring", "sring"):  # the same form: it depends on the supports and the reach
             rings[name] = np.zeros_like(getattr(self.arrays, name))
             kept = getattr(old.arrays, name)
             n = min(rings[name].shape[1], kept.shape[1])
             rings[name][:, :n] = kept[:, :n]
+        if np.array_equal(self.arrays.lam, old.arrays.lam):
+            rings |= {"fstate": old.arrays.fstate, "wstate": old.arrays.wstate}
         self.arrays = self.arrays._replace(**rings, state=old.arrays.state, mode=old.arrays.mode)
 
     def for_call(self, x: np.ndarray) -> fk.FaultArrays:
@@ -334,4 +369,6 @@ class FaultSet:
             "fault_truncation": self.truncation,
             "fault_cross_lag0": self.cross_lag0,
             "faults_on_each_other": self.ff_form,
+            "wheels_to_faults": self.form,
+            "pole_fit_error": self.pole_error,
         }

@@ -16,6 +16,12 @@ The periodic track carries the rest, through three tables of its displacement re
   one table each for all faults (every support sits at bay phase 0; rows relative to x0_f);
 * ``ff[f, g, j]``: at x_g after an impulse at x_f.
 
+In the pole form (faultpoles.py) ``w2f`` and ``f2w`` hold only their heads, H lags, and their
+tails from lag H are ``Re sum_p R_p(r) lam_p^(j - H)`` on poles shared by both: each fault keeps
+a state per pole fed by the wheels (``wres``), each wheel one fed by the faults (``fres``), and
+after each group the states advance and their sum goes into the rings H samples on
+(:func:`_tails`). In the table form the pole arrays are empty and the heads are the tables.
+
 **The faults on each other** (``ff``) go one of two ways, whichever costs fewer multiply-adds
 (faultengine.FaultSet): *direct*, one pass per pair within reach (``near``), or *spatial*: every
 corrected support sits at a seat of the one periodic track, so ``ff`` depends only on the
@@ -58,10 +64,15 @@ GROUP = 4  # the samples whose later lags go into the rings in one pass (kernels
 # the spatial form); the spatial form (module docstring): sring (2 n_b, ring length), chat
 # (n_b, n_lags + GROUP), sfwd (2, n_b, n_f), sinv (2, n_f, n_b), swts (2 n_b, GROUP) the
 # group's bin inputs (n_b = 0: the direct form)
+# the pole form of w2f and f2w (faultpoles.py; S = 0 in the table form): lam (2 S,) the
+# poles, real parts then imaginary parts, in four lanes; wres, fres (n_rows + 2, 2 S) their
+# residues per row (zero rows last); fstate (n_f, 2 S), wstate (n_w, 2 S) the tails' states
+# of the faults and of the wheels; fpin (n_f, GROUP, 2 S), wpin (n_w, GROUP, 2 S) a group's
+# inputs
 FaultArrays = namedtuple(
     "FaultArrays",
     "w2f f2w ff x0 step law pad bal state ring acc coef rows wts mode x out dt near "
-    "sring chat sfwd sinv swts",
+    "sring chat sfwd sinv swts lam wres fres fstate wstate fpin wpin",
 )
 C_D0 = 0  # rho0_h - rho0_f
 C_D1 = 1  # rho1_h - rho1_f
@@ -162,12 +173,13 @@ def _set_coef(law, pad, bal, state, coef, ff, f, closed, dt):
 
 @njit(cache=True, _nrt=False)
 def begin(
-    w2f, x0, step, law, pad, bal, state, coef, ff, ring, acc, mode, xs, i, g, active, dt, sring, sinv, hk
-):
+    w2f, x0, step, law, pad, bal, state, coef, ff, ring, acc, mode, xs, i, g, active, dt, sring, sinv, hk,
+    fstate, wstate,
+):  # fmt: skip
     """Start of sample i (absolute index g, ring slot hk): whether the faults take part. They
     rest (skipped, force 0) from the start until a wheel comes within reach, and again once no
-    wheel has been within reach of any of them for ``mode[M_REST]`` samples, when their states
-    and rings are set back to rest. Otherwise each fault's law on its current branch, no wheel
+    wheel has been within reach of any of them for ``mode[M_REST]`` samples, when their states,
+    rings and tails are set back to rest. Otherwise each fault's law on its current branch, no wheel
     force yet, and in the spatial form the faults' effect on each other at this sample from
     their rings of bins into their own rings."""
     n_f, n_rows = law.shape[0], w2f.shape[1] - 2
@@ -185,6 +197,8 @@ def begin(
                 state[f, m, sp.ST_CLOSED] = 0.0 if law[f, m, sp.LW_KIND] == sp.ONE_SIDED else 1.0
         ring[:] = 0.0
         sring[:] = 0.0
+        fstate[:] = 0.0
+        wstate[:] = 0.0
         mode[M_IDLE] = 1.0
         return False
     for f in range(n_f):
@@ -326,22 +340,67 @@ def _spatial_pass(sring, chat, swts, hh, n):
     swts[:] = 0.0
 
 
+@njit(cache=True, _nrt=False, fastmath={"contract"})
+def _inputs(pin, u, res, rows, wts, i_row, i_a, f, a):
+    """The pole form's inputs of a recorded pair: ``pin[u, k] += wts[i_a, f, a, k] res[rows_k]
+    + wts[i_a + 1, f, a, k] res[rows_k + 1]`` for the group's samples k."""
+    for k in range(GROUP):
+        ca, cb = wts[i_a, f, a, k], wts[i_a + 1, f, a, k]
+        if ca == 0.0 and cb == 0.0:
+            continue
+        r = rows[i_row, f, a, k]
+        for p in range(res.shape[1]):
+            pin[u, k, p] += ca * res[r, p] + cb * res[r + 1, p]
+
+
+@njit(cache=True, _nrt=False, fastmath={"contract"})
+def _tails(state, pin, lam, ring, hh, lag):
+    """The pole form's tails over a group (its next ring slot hh): per row u of ``state`` and
+    sample k, ``s <- lam s + pin[u, k]`` (complex, per pole) and ``ring[u, hh - GROUP + k +
+    lag] += sum_p Re s_p`` (in four lanes, in a fixed order); the inputs set back to zero."""
+    ns = lam.size // 2
+    for u in range(state.shape[0]):
+        for k in range(GROUP):
+            for p in range(ns):
+                sr, si = state[u, p], state[u, ns + p]
+                state[u, p] = lam[p] * sr - lam[ns + p] * si + pin[u, k, p]
+                state[u, ns + p] = lam[p] * si + lam[ns + p] * sr + pin[u, k, ns + p]
+            y0, y1, y2, y3 = 0.0, 0.0, 0.0, 0.0
+            for p in range(0, ns, 4):
+                y0 += state[u, p]
+                y1 += state[u, p + 1]
+                y2 += state[u, p + 2]
+                y3 += state[u, p + 3]
+            ring[u, hh - GROUP + k + lag] += (y0 + y1) + (y2 + y3)
+        pin[u] = 0.0
+
+
 @njit(cache=True, _nrt=False)
-def group_pass(w2f, f2w, ff, ring, rows, wts, hh, rings, sring, chat, swts):
+def group_pass(
+    w2f, f2w, ff, ring, rows, wts, hh, rings, sring, chat, swts, lam, wres, fres, fstate, wstate, fpin, wpin
+):
     """After a group (its next ring slot hh): the recorded lags from the group's end on,
-    wheels into faults, faults into wheels and faults into faults (the pairs within reach, or
-    the spatial form's bins); the records reset to zero weights on the tables' zero rows."""
+    wheels into faults, faults into wheels (their heads, and in the pole form their tails from
+    the head's end on) and faults into faults (the pairs within reach, or the spatial form's
+    bins); the records reset to zero weights on the tables' zero rows."""
     n_f, n_w, n = ring.shape[0], rings.shape[0], w2f.shape[2] - GROUP - 1
     direct = chat.shape[0] == 0
+    n_ff = (ff.shape[2] if direct else chat.shape[1]) - GROUP - 1  # ff is never in the pole form
     for f in range(n_f):
         for a in range(n_w):
             _pass(ring, f, hh, w2f, 0, rows, wts, 0, 0, f, a, n)
             _pass(rings, a, hh, f2w, 0, rows, wts, 1, 2, f, a, n)
+            if lam.size:
+                _inputs(fpin, f, wres, rows, wts, 0, 0, f, a)
+                _inputs(wpin, a, fres, rows, wts, 1, 2, f, a)
         if direct:
             for g in range(n_f):
-                _pass_row(ring, g, hh, ff, f, rows, wts, 2, 4, f, g, n)
+                _pass_row(ring, g, hh, ff, f, rows, wts, 2, 4, f, g, n_ff)
     if not direct:
-        _spatial_pass(sring, chat, swts, hh, n)
+        _spatial_pass(sring, chat, swts, hh, n_ff)
+    if lam.size:
+        _tails(fstate, fpin, lam, ring, hh, n + 1)
+        _tails(wstate, wpin, lam, rings, hh, n + 1)
     reset(rows, wts, w2f.shape[1] - 2, ff.shape[1] - 1)
 
 

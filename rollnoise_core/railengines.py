@@ -276,7 +276,7 @@ class HarmonicRail:
         if corrected:
             sim = self.sim
             ring_len = self.ring.shape[1] if hasattr(self, "ring") else RING_BLOCK + self._keep()
-            self.faults = faultengine.FaultSet(s, sim.fs, sim.n_lags, ring_len, sim.use_cache)
+            self.faults = faultengine.FaultSet(s, sim.fs, sim.n_lags, ring_len, sim.use_cache, sim.fault_form)
             if old is not None:  # neither can change at run time (timedomain.check_change)
                 self.faults.carry_from(old)
         self.fault_events = []

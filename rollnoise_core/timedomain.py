@@ -60,6 +60,7 @@ from . import wheel as wheel_mod
 from .chunk import Chunk
 from .contactinput import ROUGHNESS_TAPER, RoughnessInput, behind_samples
 from .defects import DefectInput, GroundTruthEvent
+from .faultengine import FORMS as FAULT_FORMS
 from .outputstages import OutputStages
 from .railengines import FIT_FACTOR, HarmonicRail, TableRail, ir_truncation_error
 from .scenario import Scenario
@@ -305,7 +306,9 @@ class Simulator:
     trackside sensors see it, with a warm-up before; otherwise it holds its static
     equilibrium: seenwheels.py); None: the scenario's; sensor_form: the trackside sensors'
     moving-to-fixed transfer, ``poles`` (exact heads and a fitted pole tail) or ``table`` (the
-    full table, the reference); None: trackside.DEFAULT_FORM (docs/engine.md §5); threads:
+    full table, the reference); None: trackside.DEFAULT_FORM (docs/engine.md §5); fault_form:
+    the wheels' transfers to and from support faults and varied supports, ``poles`` or
+    ``table`` (the reference); None: faultengine.DEFAULT_FORM (docs/engine.md §6); threads:
     the trackside sensors run on this many threads, same results bit for bit.
     """
 
@@ -331,6 +334,7 @@ class Simulator:
         wheels: str | None = None,
         sensor_form: str | None = None,
         threads: int = 1,
+        fault_form: str | None = None,
     ):
         if not isinstance(scenario, Scenario):
             raise ValueError(f"scenario = {type(scenario).__name__}: must be a rollnoise_core.Scenario")
@@ -363,6 +367,9 @@ class Simulator:
             else validate.in_range("sensor_reach_m", sensor_reach_m, 2.0, 200.0, "m")
         )
         self.sensor_form = None if sensor_form is None else validate.choice("sensor_form", sensor_form, FORMS)
+        self.fault_form = (
+            None if fault_form is None else validate.choice("fault_form", fault_form, FAULT_FORMS)
+        )
         self.wheels = validate.choice("wheels", scenario.wheels if wheels is None else wheels, WHEELS)
         self.threads = options.check("threads", threads)
         x0 = default_x_start(scenario, ramp_s, self.sensor_reach) if x_start_m is None else x_start_m

@@ -174,7 +174,12 @@ def truncation(rows: np.ndarray, weight: np.ndarray) -> float:
 
 
 def fit_poles(
-    rows: np.ndarray, head_lags: int, rank: int, onset_share: float, onset_step: int = POLE_ONSET_STEP
+    rows: np.ndarray,
+    head_lags: int,
+    rank: int,
+    onset_share: float,
+    onset_step: int = POLE_ONSET_STEP,
+    lam: np.ndarray | None = None,
 ) -> dict:
     """The pole form of a sensor table (module docstring): per row r an exact head of
     ``head_lags`` = H lags from its onset ``base[r]`` (the first lag whose value exceeds
@@ -188,7 +193,8 @@ def fit_poles(
     IEEE Trans. ASSP 38(5), 1990) of ``rank`` on the row tails aligned at their D_r (every
     4th row; the leading 40 singular vectors of the tail matrix stand for the rows), one
     member of each conjugate pair kept (``Im lam > 0``) and the real poles, moduli at most
-    ``1 - 5e-4``; the residues per row by linear least squares over its whole tail, on its
+    ``1 - 5e-4`` (or ``lam``, a pole set as this returns it); the residues per row by linear
+    least squares over its whole tail, on its
     spectrum weighted by :func:`_weights` (unweighted, the error filled the stop bands of
     stiff pads, 400-630 Hz, where the passing wheels' rows are 40-80 dB down).
 
@@ -209,7 +215,7 @@ def fit_poles(
     delay = base + hl
     n_fft = 1 << int(np.ceil(np.log2(2 * n_lags)))
     weight = _weights(rows, n_fft)
-    lam = _pencil(rows, delay, rank)
+    lam = _pencil(rows, delay, rank) if lam is None else lam[: lam.size // 2] + 1j * lam[lam.size // 2 :]
     n_s = lam.size
     powers = lam[None, :] ** np.arange(n_lags - hl)[:, None]
     complex_pole = np.abs(lam.imag) > 0
@@ -435,7 +441,7 @@ class _Point:
         return [self.run(force, pos)]
 
 
-def _four_lanes(a: np.ndarray) -> np.ndarray:
+def four_lanes(a: np.ndarray) -> np.ndarray:
     """Real parts then imaginary parts along the last axis, each padded with zero poles to a
     multiple of 4 (the kernel sums the poles in four lanes)."""
     n_s = a.shape[-1] // 2
@@ -457,8 +463,8 @@ class _PoleTable:
         head = np.asarray(arrays["head"] * w, np.float32)
         self.head = np.ascontiguousarray(np.pad(head, ((0, 0), (3, 3))))  # zero columns around
         self.base = np.ascontiguousarray(arrays["base"], np.int64)
-        self.res = np.ascontiguousarray(_four_lanes(np.asarray(arrays["res"] * w)), np.float32)
-        self.lam = np.ascontiguousarray(_four_lanes(np.asarray(arrays["lam"], float)))
+        self.res = np.ascontiguousarray(four_lanes(np.asarray(arrays["res"] * w)), np.float32)
+        self.lam = np.ascontiguousarray(four_lanes(np.asarray(arrays["lam"], float)))
         self.rel0, self.step = rel0, step
         self.bay_rows = np.asarray(bays, np.int64) * phases
         self.index = list(index)

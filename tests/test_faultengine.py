@@ -1,12 +1,13 @@
 """The faults' effect on each other (rollnoise_core/faultengine.py, faultkernels.py; docs/engine.md
-§6): the spatial form against the Toeplitz sum it replaces, and a run in either form."""
+§6): the spatial form against the Toeplitz sum it replaces, and a run in either form; the pole
+form of the wheels' transfers against the whole tables."""
 
 import numba
 import numpy as np
 import pytest
 
 import rollnoise_core as rc
-from rollnoise_core import faultengine, trackside
+from rollnoise_core import faultengine, spectra, trackside
 from rollnoise_core.supportfaults import FAULT_REACH_M, VoidedSleeper
 from rollnoise_core.timedomain import Simulator
 from rollnoise_core.variability import SupportVariability
@@ -50,9 +51,9 @@ def _stretch():
     return s.replace(support_variability=v, support_faults=(VoidedSleeper(30, 1e-3),))
 
 
-def _run(s):
+def _run(s, **kw):
     """From the start until the wheelset is 2 m past the stretch, in chunks of 4096."""
-    sim = Simulator(s, seed=3)
+    sim = Simulator(s, seed=3, **kw)
     n = int((37 * s.track.spacing_m + 2.0 - sim.x_start) / s.speed_mps * sim.fs)
     data, phi = [], []
     for _ in range(-(-n // 4096)):
@@ -107,9 +108,32 @@ def test_the_faults_share_the_kernels_signature():
     (rollnoise_core/warmup.py): a run with faults loads the cached kernel rather than compiling
     its own, whose last bits could differ from every other process's."""
     for s in (_stretch(), _stretch().replace(support_variability=None)):
-        faults = Simulator(s)._rail.faults
-        arrays = faults.for_call(np.zeros((1, 8)))
-        for name in arrays._fields:
-            got = numba.typeof(getattr(arrays, name))
-            want = numba.typeof(getattr(faultengine.NO_FAULTS, name))
-            assert got == want, f"{faults.ff_form} form, {name}: {got} (the warm-up compiles {want})"
+        for form in faultengine.FORMS:
+            faults = Simulator(s, fault_form=form)._rail.faults
+            arrays = faults.for_call(np.zeros((1, 8)))
+            for name in arrays._fields:
+                got = numba.typeof(getattr(arrays, name))
+                want = numba.typeof(getattr(faultengine.NO_FAULTS, name))
+                assert got == want, f"{faults.ff_form}, {form}, {name}: {got} (the warm-up compiles {want})"
+
+
+def test_the_pole_form_keeps_the_tables():
+    """The wheels' transfers to and from the faults in the pole form (faultpoles.py) against
+    the whole tables, 12 varied supports and a voided sleeper under a wheelset at 200 km/h:
+    the fits within 2e-3 of the tables' largest values, the correction forces within 1 % of
+    their largest, and the contact force and the rail displacement within 0.05 dB in every
+    1/3-octave band from 100 Hz to 5 kHz while the wheelset crosses the stretch."""
+    s = _stretch()
+    _, a, phi_a = _run(s)
+    _, b, phi_b = _run(s, fault_form="table")
+    faults = Simulator(s)._rail.faults
+    assert faults.form == "poles" and max(faults.pole_error) < 2e-3
+    assert np.abs(phi_b).max() > 1e3
+    np.testing.assert_allclose(phi_a, phi_b, rtol=0, atol=0.01 * np.abs(phi_b).max())
+    names = Simulator(s).advance(4).chunk.names
+    centres = spectra.third_octave_centres(100.0, 5000.0)
+    start = a.shape[1] // 3  # the wheelset on the stretch
+    for q in ("wheelset_0/contact_force", "wheelset_0/rail_displacement"):
+        c = names.index(q)
+        levels = [spectra.band_power(*spectra.welch(x[c, start:], 25600.0, 4096), centres) for x in (a, b)]
+        assert np.abs(10 * np.log10(levels[0] / levels[1])).max() < 0.05, q

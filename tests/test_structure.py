@@ -24,8 +24,8 @@ LAYERS = {
     "scenario "
     "freqdomain decay "
     "radiation section2d",
-    "engine": "greens railfit supportloop faultengine railengines contactinput seenwheels trackside "
-    "sensorreach "
+    "engine": "greens railfit supportloop faultpoles faultengine railengines contactinput seenwheels "
+    "trackside sensorreach "
     "outputstages span "
     "timedomain "
     "warmup",
