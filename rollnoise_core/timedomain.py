@@ -283,6 +283,11 @@ def start_blend(i0: int, n: int, started: np.ndarray, ramp_n: int) -> np.ndarray
     return out
 
 
+def _form(name: str, value, forms) -> str | None:
+    """A form option: None (the module's default) or one of ``forms``."""
+    return None if value is None else validate.choice(name, value, forms)
+
+
 class Simulator:
     """Streaming time-domain simulator: ``advance(n)`` returns the next n samples as a
     :class:`~rollnoise_core.span.Span`: a :class:`~rollnoise_core.chunk.Chunk` with the
@@ -366,10 +371,8 @@ class Simulator:
             if sensor_reach_m is None
             else validate.in_range("sensor_reach_m", sensor_reach_m, 2.0, 200.0, "m")
         )
-        self.sensor_form = None if sensor_form is None else validate.choice("sensor_form", sensor_form, FORMS)
-        self.fault_form = (
-            None if fault_form is None else validate.choice("fault_form", fault_form, FAULT_FORMS)
-        )
+        self.sensor_form = _form("sensor_form", sensor_form, FORMS)
+        self.fault_form = _form("fault_form", fault_form, FAULT_FORMS)
         self.wheels = validate.choice("wheels", scenario.wheels if wheels is None else wheels, WHEELS)
         self.threads = options.check("threads", threads)
         x0 = default_x_start(scenario, ramp_s, self.sensor_reach) if x_start_m is None else x_start_m
