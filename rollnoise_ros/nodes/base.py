@@ -403,7 +403,7 @@ def run(node_class: type[RollnoiseNode], argv=None) -> int:
         print(f"{prog}: error: {ros_args_error(str(exc))}", file=sys.stderr)
         return 2
     stop = []
-    node = None
+    node = executor = None
 
     def on_signal(signum, frame):
         stop.append(signum)
@@ -453,5 +453,10 @@ def run(node_class: type[RollnoiseNode], argv=None) -> int:
             for close in node.closers:
                 close()
             reception.close(node.receivers)
+            if executor is not None:
+                # before the node, as reception.close does: the executor's suspended wait (after
+                # a spin_once that left ready callbacks) holds the node's entities in use, and
+                # destroying the node under it crashed the recorder (SIGSEGV) now and then
+                executor.shutdown(timeout_sec=1.0)
             node.destroy_node()
         rclpy.try_shutdown()
