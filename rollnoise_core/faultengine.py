@@ -243,9 +243,9 @@ class FaultSet:
         n_rows, n_w = rows.shape[0], len(s.wheelsets)
         self.form = DEFAULT_FORM if form is None else validate.choice("fault_form", form, FORMS)
         heads, lam, res = n_lags, np.zeros(0), np.zeros((2, n_rows + 2, 0))
-        self.pole_error, self.pole_info = None, None
+        self.pole_error = None
         if self.form == "poles":
-            fit, self.pole_info = faultpoles.fit(tr, spec, rows, f2w, speed, TAPER_M, use_cache)
+            fit = faultpoles.fit(tr, spec, rows, f2w, speed, TAPER_M, use_cache)
             heads = faultpoles.head_lags(fs_hz, n_lags)
             lam = trackside.four_lanes(np.asarray(fit["lam"], float))
             res = np.zeros((2, n_rows + 2, lam.size))  # + zero rows

@@ -31,31 +31,38 @@ def head_lags(fs_hz: float, n_lags: int) -> int:
 def fit(tr, spec, rows: np.ndarray, f2w: np.ndarray, speed_mps: float, taper_m: float, use_cache=True):
     """The pole form of the tables ``rows`` (``w2f``) and ``f2w`` of (track, spec) at
     ``speed_mps`` [m/s], tapered over their last ``taper_m`` [m] (faultengine.reach_taper), from
-    the disk cache when present: (arrays, CacheInfo) with ``lam`` (2 S,) and the residues
-    ``w2f_res``, ``f2w_res`` (n_rows, 2 S) as trackside.fit_poles gives them, and ``error``:
-    the largest |model - table| of each relative to its largest value."""
+    the disk cache when present: ``lam`` (2 S,) and the residues ``w2f_res``, ``f2w_res``
+    (n_rows, 2 S) as trackside.fit_poles gives them, and ``error``: the largest |model - table|
+    of each relative to its largest value. The poles and ``w2f``'s residues do not depend on the
+    speed and are cached without it, so that every speed on a track has the same poles (and a
+    change of speed keeps the tails' states, faultengine.FaultSet.carry_from)."""
     hl = head_lags(spec.fs_hz, rows.shape[1])
     text = (
-        f"fault-poles v{VERSION}|{hl}|{RANK}|{speed_mps!r}|{tr!r}|{spec!r}|{greens.VERSION}"
+        f"fault-poles v{VERSION}|{hl}|{RANK}|{tr!r}|{spec!r}|{greens.VERSION}"
         f"|{trackside.VERSION}|{trackside.POLE_VERSION}|{taper_m!r}"
     )
+    n_rows = rows.shape[0]
 
-    def build():
+    def build_w2f():
         w = trackside.fit_poles(rows, hl, RANK, -1.0, 1)  # every row's head from lag 0
+        return {"lam": w["lam"], "res": w["res"], "error": np.array(float(w["error"]))}
+
+    def check_w2f(a):
+        return cache.finite(a) and a["lam"].ndim == 1 and a["res"].shape == (n_rows, a["lam"].size)
+
+    w, _ = cache.load_or_build("faultpoles", text, build_w2f, check_w2f, use_cache)
+
+    def build_f2w():
         f = trackside.fit_poles(f2w, hl, RANK, -1.0, 1, lam=w["lam"])
-        return {
-            "lam": w["lam"],
-            "w2f_res": w["res"],
-            "f2w_res": f["res"],
-            "error": np.array([float(w["error"]), float(f["error"])]),
-        }
+        return {"res": f["res"], "error": np.array(float(f["error"]))}
 
-    def check(a):
-        n_rows = rows.shape[0]
-        return (
-            cache.finite(a)
-            and a["lam"].ndim == 1
-            and a["w2f_res"].shape == a["f2w_res"].shape == (n_rows, a["lam"].size)
-        )
+    def check_f2w(a):
+        return cache.finite(a) and a["res"].shape == w["res"].shape
 
-    return cache.load_or_build("faultpoles", text, build, check, use_cache)
+    f, _ = cache.load_or_build("faultpolesf2w", f"{text}|{speed_mps!r}", build_f2w, check_f2w, use_cache)
+    return {
+        "lam": w["lam"],
+        "w2f_res": w["res"],
+        "f2w_res": f["res"],
+        "error": np.array([float(w["error"]), float(f["error"])]),
+    }

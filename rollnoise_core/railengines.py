@@ -361,7 +361,8 @@ class HarmonicRail:
         """Put the rail of ``wheels`` (a whole coupling group, inactive so far) into the static
         equilibrium, as at the start, for the next engine sample: the rings, the carries, the
         input history (P0, blend 0), the poles into them (m = 0 at P0 / (1 - a), phasors from
-        the phase history; those of an earlier speed at rest)."""
+        the phase history; those of an earlier speed at rest), the support faults' tails into
+        them at rest."""
         k = kernels
         h, i_next = self.index[0], self.sim._eng_index
         n_cur = self.current[0].shape[1]
@@ -371,6 +372,8 @@ class HarmonicRail:
             self.ring[a, h : h + self.ring0.shape[1]] = self.ring0[a]
             self.amp[0, a], self.amp[1, a] = self.p0[a], 0.0
             state[a, k.S_CARRY] = self.carry0[a]
+            if self.faults is not None:  # the faults' tails into it, which its ring held in the table form
+                self.faults.arrays.wstate[a] = 0.0
         for q in range(qx.shape[1]):
             if qx[k.Q_RECV, q] not in wheels:
                 continue

@@ -357,8 +357,7 @@ def scatter_poles(head, base, res, lam, rel0, step, bay_rows, ring, pring, state
 @njit(cache=True, _nrt=False)
 def _point_group(head, base, res, ring, pring, m, h, t, mask, hl, s2, rows, ca, cb):
     """One wheel's group of GROUP samples into point m's rings (:func:`scatter_poles`; the
-    rings indexed in two dimensions: a row's view in the loop over the wheels and points cost
-    two atomic reference counts each, 14 % of a run with 23 sources)."""
+    rings indexed in two dimensions, without row views and their reference counts)."""
     bs = base[rows[0]]
     common = True
     for i in range(GROUP):

@@ -124,9 +124,8 @@ def test_the_pole_form_keeps_the_tables():
     their largest, and the contact force and the rail displacement within 0.05 dB in every
     1/3-octave band from 100 Hz to 5 kHz while the wheelset crosses the stretch."""
     s = _stretch()
-    _, a, phi_a = _run(s)
+    faults, a, phi_a = _run(s)
     _, b, phi_b = _run(s, fault_form="table")
-    faults = Simulator(s)._rail.faults
     assert faults.form == "poles" and max(faults.pole_error) < 2e-3
     assert np.abs(phi_b).max() > 1e3
     np.testing.assert_allclose(phi_a, phi_b, rtol=0, atol=0.01 * np.abs(phi_b).max())
@@ -137,3 +136,17 @@ def test_the_pole_form_keeps_the_tables():
         c = names.index(q)
         levels = [spectra.band_power(*spectra.welch(x[c, start:], 25600.0, 4096), centres) for x in (a, b)]
         assert np.abs(10 * np.log10(levels[0] / levels[1])).max() < 0.05, q
+
+
+def test_every_speed_on_a_track_has_the_same_poles():
+    """The pole form's poles and ``w2f``'s residues do not depend on the speed (faultpoles.fit
+    caches them without it), so that a change of speed keeps the tails' states
+    (FaultSet.carry_from); ``f2w``, read along the wheel's path, does."""
+    s = _stretch()
+    sets = [faultengine.FaultSet(s.replace(speed_mps=v), 25600.0, 1024, 4096) for v in (20.0, 60.0)]
+    a, b = (f.arrays for f in sets)
+    assert a.lam.size > 0 and np.array_equal(a.lam, b.lam) and np.array_equal(a.wres, b.wres)
+    assert np.abs(a.fres - b.fres).max() > 0.01 * np.abs(a.fres).max()
+    sets[1].arrays.fstate[:] = 1.0
+    sets[0].carry_from(sets[1])
+    assert np.all(sets[0].arrays.fstate == 1.0)
