@@ -58,6 +58,7 @@ def coach(sensors=(), measurements=()):
 
 CONFIGS = {
     "coach": coach(),
+    "coach, every coupling": coach().replace(coupling_reach_m="all"),
     "coach + 1 sensor": coach(SENSORS[:1]),
     "coach + 4 sensors": coach(SENSORS),
     "coach + 4 sensors + 4 axle-box chains": coach(SENSORS, AXLEBOX),
@@ -252,16 +253,17 @@ def whole_passages(single_ns: float):
 
 
 def reach_errors(seconds: float):
-    """A coach at 200 km/h with the coupling within 10 m (its bogies) against every coupling,
-    same roughness: the largest 1/3-octave band difference, 100 Hz - 5 kHz, of the contact
-    force and the rail acceleration over the wheelsets, and the cost of each."""
+    """A coach at 200 km/h at the default coupling reach (couplingreach.py; on stiff pads its
+    bogies) and within 10 m against every coupling, same roughness: the largest 1/3-octave band
+    difference, 100 Hz - 5 kHz, of the contact force and the rail acceleration over the
+    wheelsets, and the cost of each."""
     centres = spectra.third_octave_centres(100.0, 5000.0)
     names = [f"wheelset_{k}/{q}" for k in range(4) for q in ("contact_force", "rail_acceleration")]
-    print(f"\nCoach at 200 km/h, coupling_reach_m 10 against every coupling ({seconds:g} s):")
-    for case_name in ("stiff-300", "soft-300"):
+    print(f"\nCoach at 200 km/h, the default coupling reach and 10 m against every coupling ({seconds:g} s):")
+    for case_name, fast in (("stiff-300", None), ("soft-300", None), ("soft-300", 10.0)):
         s = from_parameters(case_name, speed_kmh=200.0).with_train("coach")
         levels, cost = [], []
-        for reach in (None, 10.0):
+        for reach in ("all", fast):
             sim = Simulator(s, fs_hz=FS, seed=3, coupling_reach_m=reach)
             sim.advance(int(0.5 * FS))
             t0 = time.perf_counter()
@@ -277,9 +279,11 @@ def reach_errors(seconds: float):
         err = {n: float(np.max(np.abs(levels[1][n] - levels[0][n]))) for n in names}
         worst = max(err, key=err.get)
         left = sim.stats["rail"]["coupling_left_out"]
+        est = f"{left['largest_db']:+.1f} dB" if left["pairs"] else "none"
         print(
-            f"  {case_name}: largest band difference {err[worst]:.2f} dB ({worst}); "
-            f"{cost[0]:.0f} -> {cost[1]:.0f} ns per sample; left-out estimate {left['largest_db']:+.1f} dB"
+            f"  {case_name}, reach {sim.coupling_reach} m: largest band difference {err[worst]:.2f} dB "
+            f"({worst}); {cost[0]:.0f} -> {cost[1]:.0f} ns per sample; {left['pairs']} pairs left out, "
+            f"largest estimate {est}"
         )
 
 
@@ -314,6 +318,8 @@ def main(quick: bool):
     first = best["coach + 1 sensor"] - best["coach"]
     chains = best["coach + 4 sensors + 4 axle-box chains"] - best["coach + 4 sensors"]
     print(f"  one wheel in the coach: {wheel:.0f} ns = {wheel / single:.2f}x one wheel alone ({single:.0f})")
+    every = best["coach, every coupling"] / 4
+    print(f"  the same with every coupling (the reference): {every:.0f} ns = {every / single:.2f}x")
     share = per_sensor / single
     print(f"  per trackside sensor: {per_sensor:.0f} ns = {share:.0%} of one wheel alone", end="")
     print(f" (the first: {first:.0f} ns, incl. the shared force decimation)")

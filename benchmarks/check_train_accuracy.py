@@ -53,7 +53,7 @@ def levels(x, fs, kind):
 
 
 def compare(label, s):
-    every = s.replace(coupling_reach_m=None, wheels="all")  # the scenario's None: every pair
+    every = s.replace(coupling_reach_m="all", wheels="all")
     full_sim, full = run(every, sensor_form="table", sensor_reach_m=FULL_REACH_M)
     n = full[""].shape[1]
     fast_sim, fast = run(s, n, x_start_m=full_sim.x_start)

@@ -47,6 +47,7 @@ model: the physics of the components, and the frequency-domain model
 engine: the streaming time-domain model
   greens       moving-point Green's function table of the track (the table engine's rail)
   railfit      the harmonic engine's rail: head table plus bay-harmonic pole filters, couplings
+  couplingreach how far the rail couples a train's wheelsets by default, and what a reach leaves out
   railengines  the Simulator's two rail back-ends (table and harmonic) and their loops
   faultengine  support faults, variability and stiffness steps as correction points (tables, laws)
   faultpoles   the pole form of the wheels' transfers to and from those points (heads, shared poles)

@@ -19,6 +19,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from . import faultengine, greens, kernels, railfit, spectra, track
+from .couplingreach import left_out
 from .scenario import Scenario
 
 if TYPE_CHECKING:
@@ -456,7 +457,7 @@ class HarmonicRail:
             "own_states": own.n_states,
             "harmonics": [int(m) for m in own.harmonics],
             "fit_error_db": own.fit_error_db,
-            "coupling_reach_m": self.sim.coupling_reach,
+            "coupling_reach_m": "all" if self.sim.coupling_reach is None else self.sim.coupling_reach,
             "coupling_left_out": self.left_out,
             "faults": None if self.faults is None else self.faults.describe(),
             "couplings": {  # by the receiver's position relative to the source [m]
@@ -471,30 +472,6 @@ class HarmonicRail:
                 if sep != 0.0
             },
         }
-
-
-LEFT_OUT_NEAREST = 8  # left-out couplings estimated: the nearest separations
-
-
-def left_out(s: Scenario, pairs, f_max_hz: float, support: str = "discrete") -> dict:
-    """What a coupling reach leaves out: the number of ordered pairs, and an estimate of the
-    largest left-out coupling, the transfer receptance of the track on ``support`` (stationary
-    load, physics.md §2.5) at the separation relative to the point receptance, max over 20 Hz to
-    ``f_max_hz`` [dB] (and where), over the ``LEFT_OUT_NEAREST`` nearest left-out separations
-    (the coupling decays with distance)."""
-    if not pairs:
-        return {"pairs": 0}
-    offsets = [w.offset_m for w in s.wheelsets]
-    seps = sorted({round(abs(offsets[b] - offsets[a]), 9) for a, b in pairs})[:LEFT_OUT_NEAREST]
-    f = np.geomspace(20.0, f_max_hz, 200)
-    x0 = s.track.spacing_m / 2
-    point = np.abs(track.receptance(s.track, f, x0, x0, support=support))
-    worst = (-np.inf, 0.0, 0.0)
-    for sep in seps:
-        level = 20 * np.log10(np.abs(track.receptance(s.track, f, x0, x0 + sep, support=support)) / point)
-        i = int(np.argmax(level))
-        worst = max(worst, (float(level[i]), sep, float(f[i])))
-    return {"pairs": len(pairs), "largest_db": worst[0], "at_separation_m": worst[1], "at_hz": worst[2]}
 
 
 def ir_truncation_error(

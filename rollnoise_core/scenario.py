@@ -77,8 +77,9 @@ class Scenario:
     coupling_reach_m, wheels: how the time-domain engine steps the train, carried with the
     scenario so that a file can name them (the Simulator's arguments of the same names,
     when given, take precedence): the rail couples wheelsets at most ``coupling_reach_m``
-    apart [m] (None: every pair, the reference), ``wheels`` is ``all`` or ``seen`` (only
-    what the trackside sensors see, docs/engine.md §4.8)."""
+    apart [m] (None: the track's default from its decay, couplingreach.py; ``"all"``: every
+    pair, the reference), ``wheels`` is ``all`` or ``seen`` (only what the trackside sensors
+    see, docs/engine.md §4.8)."""
 
     name: str = "custom"
     track: Track = field(default_factory=Track)
@@ -98,7 +99,7 @@ class Scenario:
     defects: tuple = ()
     support_faults: tuple = ()
     support_variability: SupportVariability | None = None
-    coupling_reach_m: float | None = None
+    coupling_reach_m: float | str | None = None
     wheels: str = "all"
 
     def __post_init__(self):
@@ -109,7 +110,11 @@ class Scenario:
         options.check("roughness_offset_db", self.roughness_offset_db)
         validate.choice("contact_filter", self.contact_filter, contact.FILTERS)
         validate.choice("kinematics", self.kinematics, KINEMATICS)
-        if self.coupling_reach_m is not None:
+        if isinstance(self.coupling_reach_m, str) and self.coupling_reach_m != "all":
+            raise ValueError(
+                f"coupling_reach_m = {self.coupling_reach_m!r}: must be a number in [1, 5000] m or 'all'"
+            )
+        if self.coupling_reach_m not in (None, "all"):
             validate.in_range("coupling_reach_m", self.coupling_reach_m, 1.0, 5000.0, "m")
         validate.choice("wheels", self.wheels, ("all", "seen"))
         if self.train is not None and not isinstance(self.train, Train):

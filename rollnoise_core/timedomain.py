@@ -59,6 +59,7 @@ from . import cache, kernels, options, sensorreach, validate
 from . import wheel as wheel_mod
 from .chunk import Chunk
 from .contactinput import ROUGHNESS_TAPER, RoughnessInput, behind_samples
+from .couplingreach import default_reach as default_coupling_reach
 from .defects import DefectInput, GroundTruthEvent
 from .faultengine import FORMS as FAULT_FORMS
 from .outputstages import OutputStages
@@ -177,12 +178,19 @@ def contact_params(s: Scenario, c_wheel, c_rigid, params: np.ndarray) -> None:
         par[kernels.P_Y_W_CONST] = c_rigid[a] * ws.preload_n
 
 
-def _coupling_options(coupling, coupling_reach_m) -> tuple[bool, float | None]:
-    """The Simulator's ``coupling`` and ``coupling_reach_m``, checked."""
+def _coupling_options(coupling, coupling_reach_m, sim: Simulator, s: Scenario, use_cache: bool):
+    """The Simulator's ``coupling`` and ``coupling_reach_m``, checked, and the reach resolved
+    [m]: None couples every pair (``"all"``); a reach of None (the scenario's None) is the
+    track's default (couplingreach.default_reach), found only for a train."""
     if not isinstance(coupling, bool):
         raise ValueError(f"coupling = {coupling!r}: must be True or False")
-    if coupling_reach_m is None:
+    if coupling_reach_m == "all":
         return coupling, None
+    if coupling_reach_m is None:
+        many = coupling and len(s.wheelsets) > 1
+        return coupling, default_coupling_reach(s.track, sim.f_max, sim.support, use_cache) if many else None
+    if isinstance(coupling_reach_m, str):
+        raise ValueError(f"coupling_reach_m = {coupling_reach_m!r}: must be a number in [1, 5000] m or 'all'")
     return coupling, validate.in_range("coupling_reach_m", coupling_reach_m, MIN_SPACING_M, 5000.0, "m")
 
 
@@ -303,8 +311,9 @@ class Simulator:
     of the leading wheelset at sample 0 [m]; engine: ``harmonic`` or ``table`` (one wheelset);
     progress: callable(fraction) shown while the rail is built; coupling: the rail coupling
     between wheelsets (docs/engine.md §4.6); coupling_reach_m: couple only wheelsets at most
-    this far apart [m], >= 1 (None: the scenario's, whose None is every pair, the reference;
-    the largest coupling left out is estimated in ``stats["rail"]["coupling_left_out"]``);
+    this far apart [m], >= 1, or ``"all"`` (every pair, the reference; None: the scenario's,
+    whose None is the track's default from its decay, couplingreach.py: 16 m on stiff pads, 40 m
+    on soft; the largest coupling left out is in ``stats["rail"]["coupling_left_out"]``);
     sensor_reach_m: the trackside sensors see wheels within this distance [m] (None: from the
     track's decay, sensorreach.default_reach: 15 m on stiff pads, 44 m on soft); wheels: ``all``
     (every wheelset stepped at every sample) or ``seen`` (a coupling group only while the
@@ -335,7 +344,7 @@ class Simulator:
         x_start_m: float | None = None,
         coupling: bool = True,
         sensor_reach_m: float | None = None,
-        coupling_reach_m: float | None = None,
+        coupling_reach_m: float | str | None = None,
         wheels: str | None = None,
         sensor_form: str | None = None,
         threads: int = 1,
@@ -365,7 +374,7 @@ class Simulator:
             else validate.finite("x_contact_m", x_contact_m, "m")
         )
         reach = scenario.coupling_reach_m if coupling_reach_m is None else coupling_reach_m
-        self.coupling, self.coupling_reach = _coupling_options(coupling, reach)
+        self.coupling, self.coupling_reach = _coupling_options(coupling, reach, self, scenario, use_cache)
         self.sensor_reach = (
             sensorreach.for_scenario(scenario, use_cache)
             if sensor_reach_m is None

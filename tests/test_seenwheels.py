@@ -48,7 +48,7 @@ def test_seen_wheels_give_the_sensor_channels_of_the_full_computation():
     sensors see it (with the coupling within the bogies) against every wheel at every sample
     with every coupling: each channel within 0.3 dB per 1/3-octave band from 100 Hz to 5 kHz
     over the passage, and the wheel load within 0.5 % of the static load at every instant."""
-    ref_sim, ref = passage(coach())
+    ref_sim, ref = passage(coach(coupling_reach_m="all"))
     sim, fast = passage(coach(coupling_reach_m=3.0, wheels="seen"))
     assert sim.stats["wheels"]["groups"] == 2 and sim.stats["wheels"]["stepped_share"] < 0.9
     assert ref_sim.stats["wheels"]["stepped_share"] == 1.0
@@ -112,7 +112,7 @@ s = s.replace(train=train.preset("coach", s.wheel), coupling_reach_m=3.0, wheels
               sensors=(TracksideSensor("wild", 33.0, (32.8, 33.1)),))
 h = hashlib.sha256()
 # the seen groups; then every coupling (a coach's far pairs split late) and the tapered default reach
-for sim in (Simulator(s, seed=4, sensor_reach_m=5.0), Simulator(s.replace(coupling_reach_m=None), seed=4)):
+for sim in (Simulator(s, seed=4, sensor_reach_m=5.0), Simulator(s.replace(coupling_reach_m="all"), seed=4)):
     for span in sim.spans(60000, 3000):
         h.update(span.chunk.data.tobytes())
         for c in span.streams.values():

@@ -24,7 +24,8 @@ LAYERS = {
     "scenario "
     "freqdomain decay "
     "radiation section2d",
-    "engine": "greens railfit supportloop faultpoles faultengine railengines contactinput seenwheels "
+    "engine": "greens railfit supportloop faultpoles faultengine couplingreach railengines contactinput "
+    "seenwheels "
     "trackside sensorreach "
     "outputstages span "
     "timedomain "

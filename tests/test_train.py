@@ -84,7 +84,7 @@ def test_train_output_does_not_depend_on_chunk_sizes(speed_kmh, apart_m):
     s = rc.case("stiff-300")
     pair = preset("bogie", wheel=s.wheel, preload_n=s.preload_n).wheelsets
     pair = (pair[0], dataclasses.replace(pair[1], offset_m=apart_m))
-    s = s.replace(speed_mps=speed_kmh / 3.6, train=Train(pair, f"pair {apart_m:g} m"))
+    s = s.replace(speed_mps=speed_kmh / 3.6, train=Train(pair, f"pair {apart_m:g} m"), coupling_reach_m="all")
     if apart_m > 10:  # the head to a later split, then poles
         far = Simulator(s, fs_hz=12800.0, seed=3).stats["rail"]["couplings"][f"{apart_m:g}"]
         assert far["states"] > 0 and far["head_lags"] > round(0.005 * 12800.0)
@@ -145,8 +145,8 @@ SMALL = {"fs_hz": 12800.0, "f_max_hz": 5000.0, "ir_length_s": 0.02}  # fast tabl
 def test_a_coupling_reach_leaves_out_the_far_pairs_and_counts_them():
     """Below the bogie's 2.5 m a coach runs uncoupled, bit for bit, with its 12 pairs counted as
     left out; at 2.5 m its 4 bogie pairs are kept and the nearest left-out separation (16.5 m)
-    carries the largest estimate; a bogie with the default (every pair) leaves none out; a
-    reach below 1 m is refused with one line. (No coupling beyond 2.5 m is built: those take
+    carries the largest estimate; a bogie at the default reach leaves none out; a reach
+    below 1 m is refused with one line. (No coupling beyond 2.5 m is built: those take
     long fits.)"""
     s = rc.case("stiff-300").with_train("coach")
 
@@ -174,11 +174,12 @@ def test_a_coupling_reach_leaves_out_the_far_pairs_and_counts_them():
 
 
 @pytest.mark.validate  # long: make validate (README, Validation)
-def test_a_coach_coupled_within_its_bogies_stays_within_0_3_db_on_stiff_pads():
-    """A coach at 200 km/h on stiff pads with coupling_reach_m = 10 (the 16.5-21.5 m couplings
-    left out) against every coupling, same roughness, 6 s: the contact force and the rail
-    acceleration of every wheelset per 1/3-octave band, 100 Hz - 5 kHz, within 0.3 dB
-    (docs/engine.md §4.6 has the soft-pad figure, where this reach is not enough)."""
+def test_a_coach_at_the_default_coupling_reach_stays_within_0_3_db_on_stiff_pads():
+    """A coach at 200 km/h on stiff pads at the default coupling reach (couplingreach.py: its
+    bogies; the 16.5-21.5 m couplings left out) against every coupling, same roughness, 6 s:
+    the contact force and the rail acceleration of every wheelset per 1/3-octave band,
+    100 Hz - 5 kHz, within 0.3 dB (on soft pads the default keeps every pair of a coach:
+    docs/engine.md §4.6 has what 10 m would leave there)."""
     from rollnoise_core import spectra
     from rollnoise_core.scenario import from_parameters
 
@@ -186,7 +187,7 @@ def test_a_coach_coupled_within_its_bogies_stays_within_0_3_db_on_stiff_pads():
     centres = spectra.third_octave_centres(100.0, 5000.0)
     names = [f"wheelset_{k}/{q}" for k in range(4) for q in ("contact_force", "rail_acceleration")]
     levels = []
-    for reach in (None, 10.0):
+    for reach in ("all", None):
         sim = Simulator(s, seed=3, coupling_reach_m=reach)
         sim.advance(12800)
         c = sim.advance(6 * 25600).chunk
@@ -197,5 +198,6 @@ def test_a_coach_coupled_within_its_bogies_stays_within_0_3_db_on_stiff_pads():
                 for n in names
             }
         )
+    assert sim.stats["rail"]["coupling_left_out"]["pairs"] == 8
     worst = max(float(np.max(np.abs(levels[1][n] - levels[0][n]))) for n in names)
     assert worst < 0.3
