@@ -56,7 +56,8 @@ def kernel_alone(repeats: int) -> tuple[float, float, int, float]:
         arrays = [a.copy() for a in (unit.ring, unit.pring, unit.state, unit.where)]
         t0 = time.perf_counter()
         tablekernels.scatter_poles(unit.head, unit.base, unit.res, unit.lam, unit.rel0, unit.step,
-                                   unit.bay_rows, *arrays, force, pos, out)  # fmt: skip
+                                   unit.bay_rows, unit.fhead, unit.fbase, unit.fres, *arrays, force, pos,
+                                   out)  # fmt: skip
         best[name] = min(best.get(name, np.inf), (time.perf_counter() - t0) / n * 1e9)
     return best["wheels"], best["zero"], unit.lam.size // 2, FS / fs
 

@@ -54,6 +54,7 @@ engine: the streaming time-domain model
   supportloop  the support-correction loop's stability, checked before a run (Nyquist criterion)
   contactinput the roughness each contact rolls over: synthesis, cross-fades, trailing wheelsets
   seenwheels   which coupling groups of a train are stepped while the trackside sensors see them
+  fixedsources the sensors' view of fixed sources (support corrections): their rows blended once
   trackside    fixed trackside sensors: the rail's response at a fixed point to the moving forces
   outputstages the Simulator's output stages (trackside sensors, measurement chains) and streams
   span         Span: what one Simulator.advance produces (chunk, streams, events, positions)

@@ -15,6 +15,7 @@ import numpy as np
 from .chunk import Chunk
 from .scenario import Scenario
 from .sensors import MeasurementChain
+from .supportfaults import correction_supports
 from .trackside import TracksideStage
 
 PENDING_MAX = 1 << 24  # samples a stream may hold between two advance() calls
@@ -46,8 +47,20 @@ class OutputStages:
         self.builds = []
         if s.sensors:
             decimation = 2 if f_max_hz <= 0.2 * fs_hz else 1  # half the rate when the band allows
+            fixed = np.array(correction_supports(s), float) * s.track.spacing_m  # as FaultSet.x_m
             self.trackside = TracksideStage(
-                s.track, s.sensors, fs_hz, decimation, ir_s, reach_m, p0, progress, use_cache, form, threads
+                s.track,
+                s.sensors,
+                fs_hz,
+                decimation,
+                ir_s,
+                reach_m,
+                p0,
+                progress,
+                use_cache,
+                form,
+                threads,
+                fixed,
             )
             self.builds.extend(self.trackside.builds)
         self.chains = {}

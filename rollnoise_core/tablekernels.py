@@ -270,7 +270,9 @@ def scatter_sensor(table, x0, step, onset, ring, head, force, pos, out):
 
 
 @njit(cache=True, nogil=True)
-def scatter_poles(head, base, res, lam, rel0, step, bay_rows, ring, pring, state, where, force, pos, out):
+def scatter_poles(
+    head, base, res, lam, rel0, step, bay_rows, fhead, fbase, fres, ring, pring, state, where, force, pos, out
+):
     """Advance the points of one sensor table in the pole form (trackside.py, ``form="poles"``)
     by ``force.shape[1]`` samples, a multiple of GROUP (= 4). For point m:
 
@@ -286,6 +288,9 @@ def scatter_poles(head, base, res, lam, rel0, step, bay_rows, ring, pring, state
     on the table (``0 <= r < n_rows - 1``). When the group's
     rows share one base (the rule: rows are 1.7 cm apart and bases change every few rows), its
     heads are added in one pass and its pole inputs in another; otherwise per sample and row.
+    The last F sources of ``force`` are fixed (the correction forces of support faults): their
+    rows come blended once (fixedsources.blended_rows: ``fhead``, ``fbase``, ``fres``), and
+    their positions are not read.
 
     Shapes and constraints: head (n_rows, H + 6) float32: three zero columns, the H lags,
     three zero columns; base (n_rows,) int64, ``0 <= base[r] <= n_lags - H``, H >= GROUP; res
@@ -295,8 +300,13 @@ def scatter_poles(head, base, res, lam, rel0, step, bay_rows, ring, pring, state
     the poles' future inputs, M a power of two >= n_lags + 2 GROUP, circular; state (P, 2 S)
     the pole states; where [ring head, sample count mod M], shared by the points. ``out`` (P, n)
     gets the completed values. Every sum runs in a fixed order, so the result does not depend on
-    the chunking, nor on which points share a call."""
-    n_w, n = force.shape
+    the chunking, nor on which points share a call. fhead (F, P, HF + 6) float32, fbase (F, P)
+    int64 (-1: off the point's rows), fres (F, P, 2 S) float32; ``base + HF + 3 <= n_lags + 4
+    GROUP`` (the ring's width)."""
+    n_src, n = force.shape
+    n_fixed = fhead.shape[0]
+    n_w = n_src - n_fixed
+    hf = fhead.shape[2] - 6
     n_p = bay_rows.size
     n_rows = head.shape[0]
     lo = rel0 + step * (bay_rows.min() - 1)  # a row beyond every point's rows
@@ -325,6 +335,31 @@ def scatter_poles(head, base, res, lam, rel0, step, bay_rows, ring, pring, state
                     on = on and 0 <= rows[k] < n_rows - 1
                 if on:
                     _point_group(head, base, res, ring, pring, m, h, t, mask, hl, s2, rows, ca, cb)
+        for f in range(n_fixed):
+            a = n_w + f
+            if (
+                force[a, g0] == 0.0
+                and force[a, g0 + 1] == 0.0
+                and force[a, g0 + 2] == 0.0
+                and force[a, g0 + 3] == 0.0
+            ):
+                continue  # a resting fault
+            for m in range(n_p):
+                if fbase[f, m] >= 0:
+                    _fixed_group(
+                        fhead,
+                        fres,
+                        ring,
+                        pring,
+                        f,
+                        m,
+                        h + fbase[f, m],
+                        t + fbase[f, m] + hf,
+                        mask,
+                        force,
+                        a,
+                        g0,
+                    )
         nsu = uint64(ns)
         for m in range(n_p):  # indexed in two dimensions: a row's view costs two reference counts
             for i in range(GROUP):  # the pole states, vectorised over the poles (unsigned indices)
@@ -376,6 +411,36 @@ def _point_group(head, base, res, ring, pring, m, h, t, mask, hl, s2, rows, ca, 
             q = uint64(((t + i + base[rr] + hl) & mask) * s2)
             for p in range(uint64(s2)):
                 pring[m, q + p] += c * res[rr, p]
+
+
+@njit(cache=True, _nrt=False)
+def _fixed_group(fhead, fres, ring, pring, f, m, at, t, mask, force, a, g0):
+    """Fixed source f's group of GROUP samples from ``g0`` (its forces ``force[a]``) into point
+    m's rings (:func:`scatter_poles`): its blended head from ring column ``at``, its pole inputs
+    from slot ``t`` (mod M)."""
+    f0, f1, f2, f3 = force[a, g0], force[a, g0 + 1], force[a, g0 + 2], force[a, g0 + 3]
+    at = uint64(at)
+    for p in range(uint64(fhead.shape[2] - 3)):  # sample i at lag p - i; zero columns around
+        ring[m, at + p] += (
+            f0 * fhead[f, m, p + uint64(3)]
+            + f1 * fhead[f, m, p + uint64(2)]
+            + f2 * fhead[f, m, p + uint64(1)]
+            + f3 * fhead[f, m, p]
+        )
+    s2 = uint64(fres.shape[2])
+    t, mask = uint64(t), uint64(mask)
+    q0 = (t & mask) * s2
+    q1 = ((t + uint64(1)) & mask) * s2
+    q2 = ((t + uint64(2)) & mask) * s2
+    q3 = ((t + uint64(3)) & mask) * s2
+    for p in range(s2):  # one slot per loop (the slots do not overlap)
+        pring[m, q0 + p] += f0 * fres[f, m, p]
+    for p in range(s2):
+        pring[m, q1 + p] += f1 * fres[f, m, p]
+    for p in range(s2):
+        pring[m, q2 + p] += f2 * fres[f, m, p]
+    for p in range(s2):
+        pring[m, q3 + p] += f3 * fres[f, m, p]
 
 
 @njit(cache=True, _nrt=False)

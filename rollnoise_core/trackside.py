@@ -57,6 +57,7 @@ import numpy as np
 
 from . import cache, greens, kernels, tablekernels, track, validate
 from .chunk import Chunk
+from .fixedsources import blended_rows
 from .sensors import TracksideSensor
 
 VERSION = 2  # 2: the causal correction keeps the static response
@@ -455,9 +456,10 @@ class _PoleTable:
     rings of the heads' future values and of the poles' future inputs and the pole states.
     ``weight``: each row's taper (:func:`sensor_taper`: the heads and residues scale with it);
     ``bays``: each point's bay index (its rows are the table's less ``bays * phases``);
-    ``index``: the points' places in the stage's flat order."""
+    ``index``: the points' places in the stage's flat order; ``fixed_x``: the track positions of
+    the last sources, which do not move [m] (fixedsources.py)."""
 
-    def __init__(self, arrays: dict, weight, n_lags: int, rel0: float, step: float, phases: int, bays, index):
+    def __init__(self, arrays: dict, weight, n_lags, rel0, step, phases: int, bays, index, fixed_x=()):
         g = kernels.GROUP
         w = np.asarray(weight, float)[:, None]
         head = np.asarray(arrays["head"] * w, np.float32)
@@ -469,7 +471,11 @@ class _PoleTable:
         self.bay_rows = np.asarray(bays, np.int64) * phases
         self.index = list(index)
         n_p = len(self.index)
-        self.ring = np.zeros((n_p, tablekernels.SENSOR_BLOCK + n_lags + 2 * g))
+        fixed = blended_rows(arrays["head"] * w, arrays["base"], arrays["res"] * w, arrays["lam"], rel0, step,
+                             self.bay_rows, fixed_x)  # fmt: skip
+        self.fhead, self.fbase = fixed["head"], fixed["base"]
+        self.fres = np.ascontiguousarray(four_lanes(fixed["res"]), np.float32)
+        self.ring = np.zeros((n_p, tablekernels.SENSOR_BLOCK + n_lags + 4 * g))  # room for HF > H
         self.pring = np.zeros((n_p, (1 << int(np.ceil(np.log2(n_lags + 2 * g)))) * self.lam.size))
         self.state = np.zeros((n_p, self.lam.size))
         self.where = np.zeros(2, np.int64)
@@ -477,8 +483,8 @@ class _PoleTable:
     def run_all(self, force: np.ndarray, pos: np.ndarray) -> list[np.ndarray]:
         out = np.empty((len(self.index), force.shape[1]))
         tablekernels.scatter_poles(
-            self.head, self.base, self.res, self.lam, self.rel0, self.step, self.bay_rows, self.ring,
-            self.pring, self.state, self.where, force, pos, out,
+            self.head, self.base, self.res, self.lam, self.rel0, self.step, self.bay_rows, self.fhead,
+            self.fbase, self.fres, self.ring, self.pring, self.state, self.where, force, pos, out,
         )  # fmt: skip
         return list(out)
 
@@ -507,7 +513,8 @@ class TracksideStage:
     / decimation, stamped with the sample index on that rate (sample i at t = i / fs_hz). Before
     the run the forces were the preloads ``p0`` (the engine's static start). ``threads``: the
     sensor points run on this many threads (the kernels release the GIL); the results are the
-    same bit for bit for any number."""
+    same bit for bit for any number. ``fixed_x_m``: the track positions of the last sources,
+    which do not move (support faults' correction forces; their rows are blended once)."""
 
     def __init__(
         self,
@@ -522,6 +529,7 @@ class TracksideStage:
         use_cache: bool = True,
         form: str | None = None,
         threads: int = 1,
+        fixed_x_m=(),
     ):
         self.sensors = tuple(sensors)
         self.form = DEFAULT_FORM if form is None else form
@@ -579,7 +587,9 @@ class TracksideStage:
                 if hi > lo:
                     bays, index = zip(*points[lo:hi], strict=True)
                     units.append(
-                        _PoleTable(arrays, weight, n_lags, rel0, d / spec.phases, spec.phases, bays, index)
+                        _PoleTable(
+                            arrays, weight, n_lags, rel0, d / spec.phases, spec.phases, bays, index, fixed_x_m
+                        )
                     )
         self._n_flat = sum(self.n_points)
         self._batches, self._pool = _split(units, n_threads)

@@ -26,7 +26,7 @@ LAYERS = {
     "radiation section2d",
     "engine": "greens railfit supportloop faultpoles faultengine couplingreach railengines contactinput "
     "seenwheels "
-    "trackside sensorreach "
+    "fixedsources trackside sensorreach "
     "outputstages span "
     "timedomain "
     "warmup",
