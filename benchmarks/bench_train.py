@@ -256,19 +256,18 @@ def reach_errors(seconds: float):
     """A coach at 200 km/h at the default coupling reach (couplingreach.py; on stiff pads its
     bogies) and within 10 m against every coupling, same roughness: the largest 1/3-octave band
     difference, 100 Hz - 5 kHz, of the contact force and the rail acceleration over the
-    wheelsets, and the cost of each."""
+    wheelsets (their costs: the coach passages above, interleaved; one long run each is not a
+    timing on this host)."""
     centres = spectra.third_octave_centres(100.0, 5000.0)
     names = [f"wheelset_{k}/{q}" for k in range(4) for q in ("contact_force", "rail_acceleration")]
     print(f"\nCoach at 200 km/h, the default coupling reach and 10 m against every coupling ({seconds:g} s):")
     for case_name, fast in (("stiff-300", None), ("soft-300", None), ("soft-300", 10.0)):
         s = from_parameters(case_name, speed_kmh=200.0).with_train("coach")
-        levels, cost = [], []
+        levels = []
         for reach in ("all", fast):
             sim = Simulator(s, fs_hz=FS, seed=3, coupling_reach_m=reach)
             sim.advance(int(0.5 * FS))
-            t0 = time.perf_counter()
             c = sim.advance(int(seconds * FS)).chunk
-            cost.append((time.perf_counter() - t0) / (seconds * FS) * 1e9)
             kind = {n: "force" if n.endswith("force") else "acceleration" for n in names}
             levels.append(
                 {
@@ -282,8 +281,7 @@ def reach_errors(seconds: float):
         est = f"{left['largest_db']:+.1f} dB" if left["pairs"] else "none"
         print(
             f"  {case_name}, reach {sim.coupling_reach} m: largest band difference {err[worst]:.2f} dB "
-            f"({worst}); {cost[0]:.0f} -> {cost[1]:.0f} ns per sample; {left['pairs']} pairs left out, "
-            f"largest estimate {est}"
+            f"({worst}); {left['pairs']} pairs left out, largest estimate {est}"
         )
 
 
