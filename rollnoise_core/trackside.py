@@ -475,8 +475,9 @@ class _PoleTable:
                              self.bay_rows, fixed_x)  # fmt: skip
         self.fhead, self.fbase = fixed["head"], fixed["base"]
         self.fres = np.ascontiguousarray(four_lanes(fixed["res"]), np.float32)
-        self.ring = np.zeros((n_p, tablekernels.SENSOR_BLOCK + n_lags + 4 * g))  # room for HF > H
-        self.pring = np.zeros((n_p, (1 << int(np.ceil(np.log2(n_lags + 2 * g)))) * self.lam.size))
+        extra = max(2 * g, fixed["hf"] - head.shape[1] + 3)  # the lags the rings take beyond n_lags
+        self.ring = np.zeros((n_p, tablekernels.SENSOR_BLOCK + n_lags + extra))
+        self.pring = np.zeros((n_p, (1 << int(np.ceil(np.log2(n_lags + extra)))) * self.lam.size))
         self.state = np.zeros((n_p, self.lam.size))
         self.where = np.zeros(2, np.int64)
 
