@@ -17,9 +17,10 @@ on distances every d / 4 up to ``MAX_COUPLING_REACH_M``, in whole metres (at lea
 track whose couplings have not fallen below the level by then couples every pair (None).
 16 m on the paper's stiff pads (a coach keeps its bogies), 40 m on its soft ones (a coach keeps
 every pair). The level's evidence (docs/engine.md §4.6): leaving out the couplings at
-L <= -21 dB (a coach's 16.5-21.5 m pairs, stiff pads) moved its contact force and rail
-acceleration by at most 0.15 dB per band; at -8.6 and -8.7 dB (a 3-car section coupled only
-within its bogies; a coach on soft pads within 10 m) by 1.7 and 0.75 dB.
+L <= -21 dB (a coach's 16.5-21.5 m pairs, stiff pads; two coaches' pairs beyond the default,
+stiff and soft pads) moved the contact force and rail acceleration by at most 0.13-0.16 dB per
+band; at -8.6 and -8.7 dB (a 3-car section coupled only within its bogies; a coach on soft
+pads within 10 m) by 1.7 and 0.75 dB.
 """
 
 from __future__ import annotations
