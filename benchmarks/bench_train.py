@@ -2,7 +2,8 @@
 per band, and a long coupled run.
 
 * ns per sample of ``Simulator.step`` at 25.6 kHz (RTF = simulated seconds per wall-clock
-  second) for a 4-axle coach at 200 km/h over stiff pads: without sensors, with 1 and with 4
+  second) for a 4-axle coach at 200 km/h over stiff pads (at the default coupling reach, and
+  with every coupling): without sensors, with 1 and with 4
   trackside sensors (three rail accelerometers and a WILD pair of shear gauges), and with 4
   trackside sensors plus the 4 axle-box channels through 12.8 kHz measurement chains (the
   issue's configuration). Timed only while all four wheels are within every sensor's reach,
@@ -11,8 +12,8 @@ per band, and a long coupled run.
 * the cost of one added sensor as a fraction of one wheel (the coach's cost per wheelset);
 * the rail coupling: a bogie with and without the moving-to-moving coupling, same roughness,
   1/3-octave levels of the contact force and the rail acceleration at each contact;
-* a coach with the coupling limited to 10 m (its bogies) against every coupling: the band
-  error and the cost, stiff and soft pads;
+* a coach and two coaches at the default coupling reach (couplingreach.py), and a coach
+  within 10 m, against every coupling: the band error, stiff and soft pads;
 * an 8-car train (32 wheelsets) with the coupling off, limited to 3 m and to 10 m, and the
   number of couplings the full computation would carry;
 * whole passages past a monitoring site (examples/eight-car-wild.yaml: an 11-crib WILD site and
@@ -253,16 +254,26 @@ def whole_passages(single_ns: float):
 
 
 def reach_errors(seconds: float):
-    """A coach at 200 km/h at the default coupling reach (couplingreach.py; on stiff pads its
-    bogies) and within 10 m against every coupling, same roughness: the largest 1/3-octave band
-    difference, 100 Hz - 5 kHz, of the contact force and the rail acceleration over the
-    wheelsets (their costs: the coach passages above, interleaved; one long run each is not a
-    timing on this host)."""
+    """A coach and two coaches (``short-train``) at 200 km/h at the default coupling reach
+    (couplingreach.py; on stiff pads 16 m, on soft 40 m), and a coach within 10 m, against
+    every coupling, same roughness: the largest 1/3-octave band difference, 100 Hz - 5 kHz, of
+    the contact force and the rail acceleration over the wheelsets (their costs: the coach
+    passages above, interleaved; one long run each is not a timing on this host)."""
     centres = spectra.third_octave_centres(100.0, 5000.0)
-    names = [f"wheelset_{k}/{q}" for k in range(4) for q in ("contact_force", "rail_acceleration")]
-    print(f"\nCoach at 200 km/h, the default coupling reach and 10 m against every coupling ({seconds:g} s):")
-    for case_name, fast in (("stiff-300", None), ("soft-300", None), ("soft-300", 10.0)):
-        s = from_parameters(case_name, speed_kmh=200.0).with_train("coach")
+    print(f"\nThe default coupling reach and 10 m against every coupling, 200 km/h ({seconds:g} s):")
+    for case_name, preset, fast in (
+        ("stiff-300", "coach", None),
+        ("soft-300", "coach", None),
+        ("soft-300", "coach", 10.0),
+        ("stiff-300", "short-train", None),
+        ("soft-300", "short-train", None),
+    ):
+        s = from_parameters(case_name, speed_kmh=200.0).with_train(preset)
+        names = [
+            f"wheelset_{k}/{q}"
+            for k in range(len(s.wheelsets))
+            for q in ("contact_force", "rail_acceleration")
+        ]
         levels = []
         for reach in ("all", fast):
             sim = Simulator(s, fs_hz=FS, seed=3, coupling_reach_m=reach)
@@ -280,8 +291,8 @@ def reach_errors(seconds: float):
         left = sim.stats["rail"]["coupling_left_out"]
         est = f"{left['largest_db']:+.1f} dB" if left["pairs"] else "none"
         print(
-            f"  {case_name}, reach {sim.coupling_reach} m: largest band difference {err[worst]:.2f} dB "
-            f"({worst}); {left['pairs']} pairs left out, largest estimate {est}"
+            f"  {case_name}, {preset}, reach {sim.coupling_reach} m: largest band difference "
+            f"{err[worst]:.2f} dB ({worst}); {left['pairs']} pairs left out, largest estimate {est}"
         )
 
 
