@@ -65,21 +65,25 @@ def band_power(freqs, psd, centres) -> np.ndarray:
     """Integrate a one-sided PSD sampled at ascending ``freqs`` over each 1/3-octave band
     (trapezoidal, the PSD taken piecewise linear; bands partly outside the grid are
     integrated over their covered part). Returns the band mean squares; a ``psd`` of shape
-    (..., nf) gives (..., n_bands), each row integrated alike."""
+    (..., nf) gives (..., n_bands), each row integrated alike. Each band is summed from its own
+    segments (not as a difference of running integrals, which loses a band far below the
+    power beneath it: 1e-16 of it)."""
     f = np.asarray(freqs, dtype=float)
     p = np.asarray(psd, dtype=float)
-    lo, hi = band_edges(centres)
-    steps = np.cumsum(0.5 * (p[..., 1:] + p[..., :-1]) * np.diff(f), axis=-1)
-    cum = np.concatenate([np.zeros(p.shape[:-1] + (1,)), steps], axis=-1)
+    lo, hi = (np.clip(e, f[0], f[-1]) for e in band_edges(centres))
+    seg = 0.5 * (p[..., 1:] + p[..., :-1]) * np.diff(f)
+    i0, i1 = (np.clip(np.searchsorted(f, x, side="right") - 1, 0, f.size - 2) for x in (lo, hi))
 
-    def cum_at(x):
-        x = np.clip(x, f[0], f[-1])
-        i = np.clip(np.searchsorted(f, x, side="right") - 1, 0, f.size - 2)
-        t = (x - f[i]) / (f[i + 1] - f[i])
-        pi = p[..., i] + t * (p[..., i + 1] - p[..., i])
-        return cum[..., i] + 0.5 * (p[..., i] + pi) * (x - f[i])
+    def at(x, i):  # the PSD at x in segment i
+        return p[..., i] + (x - f[i]) / (f[i + 1] - f[i]) * (p[..., i + 1] - p[..., i])
 
-    return cum_at(hi) - cum_at(lo)
+    p0, p1 = at(lo, i0), at(hi, i1)
+    first = 0.5 * (p0 + p[..., i0 + 1]) * (f[i0 + 1] - lo)  # from lo to the end of its segment
+    last = 0.5 * (p[..., i1] + p1) * (hi - f[i1])  # from the start of hi's segment
+    start = np.minimum(i0 + 1, seg.shape[-1] - 1)
+    whole = np.add.reduceat(seg, np.column_stack([start, np.maximum(i1, start)]).ravel(), axis=-1)[..., ::2]
+    whole = np.where(i1 > i0 + 1, whole, 0.0)  # the segments between
+    return np.where(i0 == i1, 0.5 * (p0 + p1) * (hi - lo), first + whole + last)
 
 
 def level_db(mean_square, reference: float) -> np.ndarray:

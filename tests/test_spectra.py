@@ -25,6 +25,21 @@ def test_band_power_of_flat_psd_is_the_bandwidth():
     assert np.allclose(lv, 10 * np.log10(1e-18 * (hi - lo) / 1e-18))
 
 
+def test_band_power_keeps_a_band_far_below_the_power_beneath_it():
+    """A PSD falling by 1e-40 from 100 Hz to 5 kHz (exponentially, so each band's integral is
+    known in closed form): every band within 1e-7 of it (a running integral differenced would
+    leave the top bands at rounding noise of the lowest)."""
+    c = spectra.third_octave_centres(100, 5000)
+    lo, hi = spectra.band_edges(c)
+    f = np.linspace(lo[0], hi[-1], 400001)
+    rate = np.log(1e40) / (hi[-1] - lo[0])
+    psd = np.exp(-rate * (f - lo[0]))
+    exact = (np.exp(-rate * (lo - lo[0])) - np.exp(-rate * (hi - lo[0]))) / rate
+    got = spectra.band_power(f, psd, c)
+    assert got[-1] < 1e-28 * got[0]  # the top band: 31 decades below the lowest
+    np.testing.assert_allclose(got, exact, rtol=1e-7)  # the trapezoids: 4e-9
+
+
 def test_sine_lands_in_its_band_with_its_mean_square():
     fs, n = 25600.0, 1 << 18
     t = np.arange(n) / fs
