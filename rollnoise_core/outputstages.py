@@ -15,7 +15,6 @@ import numpy as np
 from .chunk import Chunk
 from .scenario import Scenario
 from .sensors import MeasurementChain
-from .supportfaults import correction_supports
 from .trackside import TracksideStage
 
 PENDING_MAX = 1 << 24  # samples a stream may hold between two advance() calls
@@ -24,7 +23,8 @@ PENDING_MAX = 1 << 24  # samples a stream may hold between two advance() calls
 class OutputStages:
     """The stages of scenario ``s`` at the engine rate ``fs_hz``: trackside sensors at half the
     rate when ``f_max_hz <= 0.2 fs_hz`` (their tables ``ir_s`` long, wheels within ``reach_m``,
-    preloads ``p0`` [N]; ``form`` of their transfer, trackside.FORMS, None for
+    preloads ``p0`` [N]; after the wheels, sources that do not move at ``fixed_x_m`` [m], at rest
+    before the run; ``form`` of their transfer, trackside.FORMS, None for
     trackside.DEFAULT_FORM; on ``threads``), and one chain per measurement. ``builds``: how each table was
     obtained (cache.CacheInfo)."""
 
@@ -36,6 +36,7 @@ class OutputStages:
         ir_s,
         reach_m,
         p0: np.ndarray,
+        fixed_x_m: np.ndarray,
         progress,
         use_cache,
         form=None,
@@ -47,7 +48,6 @@ class OutputStages:
         self.builds = []
         if s.sensors:
             decimation = 2 if f_max_hz <= 0.2 * fs_hz else 1  # half the rate when the band allows
-            fixed = np.array(correction_supports(s), float) * s.track.spacing_m  # as FaultSet.x_m
             self.trackside = TracksideStage(
                 s.track,
                 s.sensors,
@@ -55,12 +55,12 @@ class OutputStages:
                 decimation,
                 ir_s,
                 reach_m,
-                p0,
+                np.concatenate([p0, np.zeros(len(fixed_x_m))]),
                 progress,
                 use_cache,
                 form,
                 threads,
-                fixed,
+                fixed_x_m,
             )
             self.builds.extend(self.trackside.builds)
         self.chains = {}

@@ -97,6 +97,10 @@ class TableRail:
         """What the trackside sensors see: the wheel's force and position."""
         return force, x
 
+    def fixed_sources(self) -> np.ndarray:
+        """The track positions of the sources that do not move, last in :meth:`sources`: none."""
+        return np.zeros(0)
+
     def run(self, model, x, phase_rows, rough, blend, wheels, params, state, out, active=None) -> int:
         blend = blend[0]
         phase = phase_rows[0] * self.rows if self.rows > 1 else np.zeros(x.shape[1])
@@ -290,6 +294,11 @@ class HarmonicRail:
         """What the trackside sensors see: the wheels' forces and positions, and the support
         faults' correction forces at their supports (faultengine.FaultSet.sources)."""
         return (force, x) if self.faults is None else self.faults.sources(force, x)
+
+    def fixed_sources(self) -> np.ndarray:
+        """The track positions of the sources that do not move, last in :meth:`sources`: the
+        corrected supports' [m]."""
+        return np.zeros(0) if self.faults is None else self.faults.x_m
 
     def take_events(self) -> list:
         """The ground-truth events of the support faults since the last call."""

@@ -68,7 +68,6 @@ from .scenario import Scenario
 from .seenwheels import SeenWheels, default_x_start
 from .sensors import WHEELSET_QUANTITIES
 from .span import Span
-from .supportfaults import correction_supports
 from .trackside import FORMS
 from .train import MIN_SPACING_M
 
@@ -311,9 +310,8 @@ class Simulator:
     of the leading wheelset at sample 0 [m]; engine: ``harmonic`` or ``table`` (one wheelset);
     progress: callable(fraction) shown while the rail is built; coupling: the rail coupling
     between wheelsets (docs/engine.md §4.6); coupling_reach_m: couple only wheelsets at most
-    this far apart [m], >= 1, or ``"all"`` (every pair, the reference; None: the scenario's,
-    whose None is the track's default from its decay, couplingreach.py: 16 m on stiff pads, 40 m
-    on soft; the largest coupling left out is in ``stats["rail"]["coupling_left_out"]``);
+    this far apart [m], >= 1, or ``"all"`` (every pair; None: the scenario's, whose None is the
+    track's default, couplingreach.py; what is left out: ``stats["rail"]["coupling_left_out"]``);
     sensor_reach_m: the trackside sensors see wheels within this distance [m] (None: from the
     track's decay, sensorreach.default_reach: 15 m on stiff pads, 44 m on soft); wheels: ``all``
     (every wheelset stepped at every sample) or ``seen`` (a coupling group only while the
@@ -452,7 +450,8 @@ class Simulator:
             self.f_max,
             ir_s,
             self.sensor_reach,
-            np.concatenate([p0, np.zeros(len(correction_supports(s)))]),  # sources: wheels, then faults
+            p0,
+            self._rail.fixed_sources(),  # the sources after the wheels: the corrected supports
             self.progress,
             self.use_cache,
             self.sensor_form,
