@@ -20,7 +20,7 @@ every pair). The level's evidence (docs/engine.md §4.6): leaving out the coupli
 L <= -21 dB (a coach's 16.5-21.5 m pairs, stiff pads; two coaches' pairs beyond the default,
 stiff and soft pads) moved the contact force and rail acceleration by at most 0.13-0.16 dB per
 band; at -8.6 and -8.7 dB (a 3-car section coupled only within its bogies; a coach on soft
-pads within 10 m) by 1.7 and 0.75 dB.
+pads within 10 m) by 0.37 and 0.75 dB.
 """
 
 from __future__ import annotations
