@@ -295,10 +295,11 @@ def scatter_poles(
     Shapes and constraints: head (n_rows, H + 6) float32: three zero columns, the H lags,
     three zero columns; base (n_rows,) int64, ``0 <= base[r] <= n_lags - H``, H >= GROUP; res
     (n_rows, 2 S) float32, the real parts of the S residues then the imaginary parts; lam
-    (2 S,) float64 likewise; bay_rows (P,) int64; ring (P, SENSOR_BLOCK + n_lags + E) the
-    heads' future values, shifted back every SENSOR_BLOCK samples (E >= 2 GROUP); pring (P, M *
-    2 S) float64 the poles' future inputs, M a power of two >= n_lags + E, circular; state (P, 2 S)
-    the pole states; where [ring head, sample count mod M], shared by the points. ``out`` (P, n)
+    (2 S,) float64 likewise; bay_rows (P,) int64; ring (P, SENSOR_BLOCK + A) the heads' future
+    values, shifted back every SENSOR_BLOCK samples, A >= max(base) + H + E + GROUP the lags
+    written ahead (E >= 2 GROUP); pring (P, M * 2 S) float64 the poles' future inputs, M a
+    power of two >= A, circular; state (P, 2 S) the pole states; where [ring head, sample count
+    mod M], shared by the points. ``out`` (P, n)
     gets the completed values. Every sum runs in a fixed order, so the result does not depend on
     the chunking, nor on which points share a call. fhead (F, P, HF + 6) float32, fbase (F, P)
     int64 (-1: off the point's rows), fres (F, P, 2 S) float32; E >= HF - H + 3."""

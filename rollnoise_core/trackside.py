@@ -459,7 +459,7 @@ class _PoleTable:
     ``index``: the points' places in the stage's flat order; ``fixed_x``: the track positions of
     the last sources, which do not move [m] (fixedsources.py)."""
 
-    def __init__(self, arrays: dict, weight, n_lags, rel0, step, phases: int, bays, index, fixed_x=()):
+    def __init__(self, arrays: dict, weight, rel0, step, phases: int, bays, index, fixed_x=()):
         g = kernels.GROUP
         w = np.asarray(weight, float)[:, None]
         head = np.asarray(arrays["head"] * w, np.float32)
@@ -475,9 +475,10 @@ class _PoleTable:
                              self.bay_rows, fixed_x)  # fmt: skip
         self.fhead, self.fbase = fixed["head"], fixed["base"]
         self.fres = np.ascontiguousarray(four_lanes(fixed["res"]), np.float32)
-        extra = max(2 * g, fixed["hf"] - head.shape[1] + 3)  # the lags the rings take beyond n_lags
-        self.ring = np.zeros((n_p, tablekernels.SENSOR_BLOCK + n_lags + extra))
-        self.pring = np.zeros((n_p, (1 << int(np.ceil(np.log2(n_lags + extra)))) * self.lam.size))
+        extra = max(2 * g, fixed["hf"] - head.shape[1] + 3)
+        ahead = int(self.base.max()) + head.shape[1] + extra + g  # the lags the rings are written ahead
+        self.ring = np.zeros((n_p, tablekernels.SENSOR_BLOCK + ahead))
+        self.pring = np.zeros((n_p, (1 << int(np.ceil(np.log2(ahead)))) * self.lam.size))
         self.state = np.zeros((n_p, self.lam.size))
         self.where = np.zeros(2, np.int64)
 
@@ -588,9 +589,7 @@ class TracksideStage:
                 if hi > lo:
                     bays, index = zip(*points[lo:hi], strict=True)
                     units.append(
-                        _PoleTable(
-                            arrays, weight, n_lags, rel0, d / spec.phases, spec.phases, bays, index, fixed_x_m
-                        )
+                        _PoleTable(arrays, weight, rel0, d / spec.phases, spec.phases, bays, index, fixed_x_m)
                     )
         self._n_flat = sum(self.n_points)
         self._batches, self._pool = _split(units, n_threads)

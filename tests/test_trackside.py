@@ -402,6 +402,48 @@ def test_points_of_one_table_share_a_call_without_changing_a_bit():
             assert np.array_equal(run[c.name].data, alone.data), c.name
 
 
+def test_pole_kernel_is_its_model_up_to_the_latest_onsets():
+    """One wheel crossing the whole table of a crib's point (stiff pads, 15 m, 12.8 kHz) with
+    random forces: the pole kernel against its model evaluated directly (each sample's force
+    times the blend of its two rows, each row its head from its onset and its pole tail, added
+    at their lags), within 1e-9 of the largest value. The far rows start latest, so their pole
+    inputs are written furthest ahead of the current sample: the rings sized from the onsets
+    must hold them."""
+    tr = from_parameters("stiff-300").track
+    d = tr.spacing_m
+    spec = trackside.SensorTableSpec(round(33.0 % d, 9) % d, 12800.0, 768, 15.0)
+    fit = trackside.sensor_poles(tr, spec)[0]
+    weight = trackside.sensor_taper(fit["rel"], spec)
+    rel0, step, bay = float(fit["rel"][0]), d / spec.phases, int(np.floor(33.0 / d))
+    unit = trackside._PoleTable(fit, weight, rel0, step, spec.phases, [bay], [0])
+    n_rows, n_lags, hl = fit["head"].shape[0], 768, trackside.POLE_HEAD
+    n_s = fit["lam"].size // 2
+    lam = fit["lam"][:n_s] + 1j * fit["lam"][n_s:]
+    res = np.asarray(fit["res"] * weight[:, None], np.float32).astype(float)
+    head = np.asarray(fit["head"] * weight[:, None], np.float32).astype(float)
+    long = 4 * n_lags  # the kernel's tails do not end at n_lags; by 4 n_lags they have decayed
+    powers = lam ** np.arange(long)[:, None]
+    model = np.zeros((n_rows + 1, long))
+    for r, b in enumerate(fit["base"]):
+        model[r, b : b + hl] = head[r]
+        model[r, b + hl :] = (powers[: long - b - hl] @ (res[r, :n_s] + 1j * res[r, n_s:])).real
+    assert fit["base"].max() > 8 * trackside.POLE_ONSET_STEP  # the far rows start late
+    n = 8192
+    x0 = rel0 + bay * d
+    pos = (x0 - 0.3 + 200 / 3.6 / spec.fs_hz * np.arange(n))[None, :]
+    force = 65e3 + 2e3 * np.random.default_rng(3).standard_normal((1, n))
+    got = unit.run_all(force, pos)[0]
+    r = (pos[0] - x0) / step
+    b = np.floor(r).astype(int)
+    on = ((b >= 0) & (b < n_rows - 1)).reshape(-1, 4).all(axis=1).repeat(4)  # whole groups only
+    want = np.zeros(n + long)
+    for k in np.flatnonzero(on):
+        w = r[k] - b[k]
+        want[k : k + long] += force[0, k] * ((1 - w) * model[b[k]] + w * model[b[k] + 1])
+    assert on.sum() > 4000 and np.abs(want[:n]).max() > 0
+    assert np.abs(got - want[:n]).max() <= 1e-9 * np.abs(want[:n]).max()
+
+
 def test_pole_form_reports_its_fit_error():
     """fit_error per sensor, one value per point: the largest |model - table| relative to the
     table's largest value, recomputed here from the fitted arrays; the table form has none."""
