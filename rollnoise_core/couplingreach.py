@@ -27,8 +27,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import cache, spectra, track
+from . import cache, spectra, track, validate
 from .scenario import Scenario
+from .train import MIN_SPACING_M
 
 COUPLING_LEVEL_DB = -20.0  # the default reach ends where every coupling beyond is this far below
 MAX_COUPLING_REACH_M = 200.0  # a track not decayed below the level by then couples every pair [m]
@@ -91,3 +92,44 @@ def left_out(s: Scenario, pairs, f_max_hz: float, support: str = "discrete") -> 
     levels = band_levels(s.track, seps, f_max_hz, support)
     i = int(np.argmax(levels))
     return {"pairs": len(pairs), "largest_db": float(levels[i]), "at_separation_m": seps[i]}
+
+
+def options(coupling, reach_m, s: Scenario, f_max_hz: float, support: str, use_cache: bool = True):
+    """A Simulator's ``coupling`` and ``coupling_reach_m``, checked, and the reach resolved [m]:
+    ``(coupling, reach, from_track)``. A reach of None couples every pair (``"all"``); a
+    ``reach_m`` of None (the scenario's None) is the track's default (:func:`default_reach`),
+    found only for a train, which is then ``from_track``: found again for a new track at run
+    time (:func:`after_change`)."""
+    if not isinstance(coupling, bool):
+        raise ValueError(f"coupling = {coupling!r}: must be True or False")
+    if reach_m == "all":
+        return coupling, None, False
+    if reach_m is None:
+        if coupling and len(s.wheelsets) > 1:
+            return coupling, default_reach(s.track, f_max_hz, support, use_cache), True
+        return coupling, None, False
+    if isinstance(reach_m, str):
+        raise ValueError(f"coupling_reach_m = {reach_m!r}: must be a number in [1, 5000] m or 'all'")
+    return coupling, validate.in_range("coupling_reach_m", reach_m, MIN_SPACING_M, 5000.0, "m"), False
+
+
+def _said(reach) -> str:
+    return "every pair" if reach is None else f"{reach:g} m"
+
+
+def after_change(sim, changed, new: Scenario):
+    """The coupling reach [m] (None: every pair) of ``sim``, a Simulator, once ``new`` replaces
+    its scenario at run time in the fields ``changed``: the new track's default where the
+    reach is the track's own (``sim.coupling_reach_from_track``), else the running one. With
+    ``wheels: seen`` the coupling groups are fixed for the run, so a default that moves is
+    refused (one-line ValueError, raised before anything changes)."""
+    if "track" not in changed or not sim.coupling_reach_from_track:
+        return sim.coupling_reach
+    reach = default_reach(new.track, sim.f_max, sim.support, sim.use_cache)
+    if reach != sim.coupling_reach and sim.wheels == "seen":
+        raise ValueError(
+            f"scenario track: its default coupling reach is {_said(reach)}, not the running "
+            f"{_said(sim.coupling_reach)}, and with wheels = 'seen' the coupling groups cannot change "
+            "at run time; set coupling_reach_m, or start a new Simulator"
+        )
+    return reach

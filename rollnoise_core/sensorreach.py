@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import cache, greens, track, trackside
+from . import cache, greens, track, trackside, validate
 from .scenario import Scenario
 from .seenwheels import site_points
 
@@ -43,9 +43,12 @@ def default_reach(tr: track.Track, use_cache: bool = True) -> float:
     return float(arrays["reach_m"])
 
 
-def for_scenario(scenario: Scenario, use_cache: bool = True) -> float | None:
-    """The default reach of a run of ``scenario`` [m]: :func:`default_reach` of its track when
-    it watches track positions (trackside sensors or corrected supports), None otherwise."""
+def for_scenario(scenario: Scenario, use_cache: bool = True, given_m: float | None = None) -> float | None:
+    """The reach of a run of ``scenario`` [m]: ``given_m`` (checked: 2 to 200 m) or, for None,
+    :func:`default_reach` of its track when it watches track positions (trackside sensors or
+    corrected supports), None otherwise."""
+    if given_m is not None:
+        return validate.in_range("sensor_reach_m", given_m, 2.0, 200.0, "m")
     return default_reach(scenario.track, use_cache) if site_points(scenario) else None
 
 

@@ -55,11 +55,10 @@ from collections import namedtuple
 
 import numpy as np
 
-from . import cache, kernels, options, sensorreach, validate
+from . import cache, couplingreach, kernels, options, sensorreach, validate
 from . import wheel as wheel_mod
 from .chunk import Chunk
 from .contactinput import ROUGHNESS_TAPER, RoughnessInput, behind_samples
-from .couplingreach import default_reach as default_coupling_reach
 from .defects import DefectInput, GroundTruthEvent
 from .faultengine import FORMS as FAULT_FORMS
 from .outputstages import OutputStages
@@ -69,7 +68,6 @@ from .seenwheels import SeenWheels, default_x_start
 from .sensors import WHEELSET_QUANTITIES
 from .span import Span
 from .trackside import FORMS
-from .train import MIN_SPACING_M
 
 QUANTITIES = WHEELSET_QUANTITIES
 QUANTITY_NAMES = tuple(q for q, _ in QUANTITIES)
@@ -175,22 +173,6 @@ def contact_params(s: Scenario, c_wheel, c_rigid, params: np.ndarray) -> None:
         par[kernels.P_PRELOAD] = ws.preload_n
         par[kernels.P_C_WHEEL] = c_wheel[a]
         par[kernels.P_Y_W_CONST] = c_rigid[a] * ws.preload_n
-
-
-def _coupling_options(coupling, coupling_reach_m, sim: Simulator, s: Scenario, use_cache: bool):
-    """The Simulator's ``coupling`` and ``coupling_reach_m``, checked, and the reach resolved
-    [m]: None couples every pair (``"all"``); a reach of None (the scenario's None) is the
-    track's default (couplingreach.default_reach), found only for a train."""
-    if not isinstance(coupling, bool):
-        raise ValueError(f"coupling = {coupling!r}: must be True or False")
-    if coupling_reach_m == "all":
-        return coupling, None
-    if coupling_reach_m is None:
-        many = coupling and len(s.wheelsets) > 1
-        return coupling, default_coupling_reach(s.track, sim.f_max, sim.support, use_cache) if many else None
-    if isinstance(coupling_reach_m, str):
-        raise ValueError(f"coupling_reach_m = {coupling_reach_m!r}: must be a number in [1, 5000] m or 'all'")
-    return coupling, validate.in_range("coupling_reach_m", coupling_reach_m, MIN_SPACING_M, 5000.0, "m")
 
 
 def _check_train(scenario: Scenario, engine: str, wheels: str) -> None:
@@ -372,12 +354,10 @@ class Simulator:
             else validate.finite("x_contact_m", x_contact_m, "m")
         )
         reach = scenario.coupling_reach_m if coupling_reach_m is None else coupling_reach_m
-        self.coupling, self.coupling_reach = _coupling_options(coupling, reach, self, scenario, use_cache)
-        self.sensor_reach = (
-            sensorreach.for_scenario(scenario, use_cache)
-            if sensor_reach_m is None
-            else validate.in_range("sensor_reach_m", sensor_reach_m, 2.0, 200.0, "m")
+        self.coupling, self.coupling_reach, self.coupling_reach_from_track = couplingreach.options(
+            coupling, reach, scenario, f_max, self.support, use_cache
         )
+        self.sensor_reach = sensorreach.for_scenario(scenario, use_cache, sensor_reach_m)
         self.sensor_form = _form("sensor_form", sensor_form, FORMS)
         self.fault_form = _form("fault_form", fault_form, FAULT_FORMS)
         self.wheels = validate.choice("wheels", scenario.wheels if wheels is None else wheels, WHEELS)
@@ -480,8 +460,9 @@ class Simulator:
     def check(self, new: Scenario) -> None:
         """Raise ValueError (one line) if :meth:`set_scenario` would refuse ``new``; fast
         (no rail build), so a caller can accept or reject a change before :meth:`prepare`."""
-        check_change(self.scenario, new)
+        changed = check_change(self.scenario, new)
         check_runnable(new, self.fs, self.n_lags, self.f_max)
+        couplingreach.after_change(self, changed, new)
 
     def prepare(self, new: Scenario) -> None:
         """Validate a scenario for :meth:`set_scenario` and build (or load) its rail into the
@@ -498,13 +479,14 @@ class Simulator:
         if not changed:
             return self._eng_index
         check_runnable(new, self.fs, self.n_lags, self.f_max)
+        reach = couplingreach.after_change(self, changed, new)
         if "speed_mps" in changed and self._seen is not None:
             self._seen.set_speed(new.speed_mps)
         if "speed_mps" in changed:
             self._seg_x = self._position(np.array([self._eng_index]))[0]
             self._seg_rolled = self._rolled(np.array([self._eng_index]))[0]
             self._seg_index = self._eng_index
-        self.scenario = new
+        self.scenario, self.coupling_reach = new, reach
         if {"speed_mps", "track"} & set(changed):
             self._rail.change(new)
         if "speed_mps" in changed:

@@ -2,6 +2,8 @@
 levels fall below a stated level, what it leaves out, and how it is chosen (docs/engine.md
 §4.6)."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -10,6 +12,7 @@ from rollnoise_core import couplingreach, scenario_file, spectra, track
 from rollnoise_core.couplingreach import COUPLING_LEVEL_DB
 from rollnoise_core.timedomain import Simulator
 
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 SMALL = {"fs_hz": 12800.0, "f_max_hz": 5000.0, "ir_length_s": 0.02}  # fast tables
 
 
@@ -64,6 +67,40 @@ def test_a_coach_keeps_what_its_track_couples_and_reports_what_it_leaves_out():
             lo = rail["coupling_left_out"]
             assert lo["pairs"] == 8 and lo["at_separation_m"] == 16.5 and lo["largest_db"] < COUPLING_LEVEL_DB
     assert Simulator(rc.case("stiff-300"), **SMALL).coupling_reach is None
+
+
+def test_a_track_changed_at_run_time_takes_its_own_default_reach():
+    """A coach on stiff pads (the default reach keeps its bogies) changed at run time to soft
+    pads couples every pair from the change on, as a coach started there does; a reach given
+    by the user stays as given; with ``wheels: seen`` a default that moves is refused with one
+    line, by ``check`` and by ``set_scenario``, and the running Simulator is left as it was."""
+    stiff = rc.case("stiff-300").with_train("coach")
+    soft = stiff.replace(track=rc.case("soft-300").track)
+    sim = Simulator(stiff, seed=1, **SMALL)
+    sim.advance(2048)
+    assert sim.coupling_reach == 16.0 and len(sim.stats["rail"]["couplings"]) == 2
+    sim.set_scenario(soft)
+    out = sim.advance(4096).chunk
+    rail, fresh = sim.stats["rail"], Simulator(soft, seed=1, **SMALL).stats["rail"]
+    assert rail["coupling_reach_m"] == fresh["coupling_reach_m"] == 40.0
+    assert set(rail["couplings"]) == set(fresh["couplings"]) and len(rail["couplings"]) == 8
+    assert rail["coupling_left_out"] == {"pairs": 0}
+    assert np.isfinite(out.data).all() and np.ptp(out.data[out.names.index("wheelset_3/contact_force")]) > 0
+    given = Simulator(stiff, seed=1, coupling_reach_m=3.0, **SMALL)
+    given.set_scenario(soft)
+    assert given.coupling_reach == 3.0 and len(given.stats["rail"]["couplings"]) == 2
+    voids = scenario_file.load(EXAMPLES / "voided-sleeper.yaml").support_faults  # seen: a site
+    stiff = stiff.replace(support_faults=voids)
+    seen = Simulator(stiff, seed=1, wheels="seen", **SMALL)
+    line = (
+        r"^scenario track: its default coupling reach is 40 m, not the running 16 m, and with "
+        r"wheels = 'seen' the coupling groups cannot change at run time; set coupling_reach_m, "
+        r"or start a new Simulator$"
+    )
+    for call in (seen.check, seen.set_scenario):
+        with pytest.raises(ValueError, match=line):
+            call(stiff.replace(track=soft.track))
+    assert seen.scenario is stiff and seen.coupling_reach == 16.0
 
 
 def test_a_bad_coupling_reach_is_refused_with_one_line(tmp_path):
