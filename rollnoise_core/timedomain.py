@@ -458,8 +458,8 @@ class Simulator:
 
     # ------------------------------------------------------------------ runtime changes
     def check(self, new: Scenario) -> None:
-        """Raise ValueError (one line) if :meth:`set_scenario` would refuse ``new``; fast
-        (no rail build), so a caller can accept or reject a change before :meth:`prepare`."""
+        """Raise ValueError (one line) if :meth:`set_scenario` would refuse ``new``; no rail build
+        (a train's new default coupling reach: < 1 s), so a change can be refused before :meth:`prepare`."""
         changed = check_change(self.scenario, new)
         check_runnable(new, self.fs, self.n_lags, self.f_max)
         couplingreach.after_change(self, changed, new)
