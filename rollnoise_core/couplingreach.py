@@ -27,9 +27,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import cache, spectra, track, validate
+from . import cache, spectra, track
 from .scenario import Scenario
-from .train import MIN_SPACING_M
+from .train import check_coupling_reach
 
 COUPLING_LEVEL_DB = -20.0  # the default reach ends where every coupling beyond is this far below
 MAX_COUPLING_REACH_M = 200.0  # a track not decayed below the level by then couples every pair [m]
@@ -102,15 +102,12 @@ def options(coupling, reach_m, s: Scenario, f_max_hz: float, support: str, use_c
     time (:func:`after_change`)."""
     if not isinstance(coupling, bool):
         raise ValueError(f"coupling = {coupling!r}: must be True or False")
-    if reach_m == "all":
-        return coupling, None, False
     if reach_m is None:
         if coupling and len(s.wheelsets) > 1:
             return coupling, default_reach(s.track, f_max_hz, support, use_cache), True
         return coupling, None, False
-    if isinstance(reach_m, str):
-        raise ValueError(f"coupling_reach_m = {reach_m!r}: must be a number in [1, 5000] m or 'all'")
-    return coupling, validate.in_range("coupling_reach_m", reach_m, MIN_SPACING_M, 5000.0, "m"), False
+    reach = check_coupling_reach(reach_m)
+    return coupling, None if reach == "all" else reach, False
 
 
 def _said(reach) -> str:

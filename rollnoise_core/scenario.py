@@ -110,12 +110,8 @@ class Scenario:
         options.check("roughness_offset_db", self.roughness_offset_db)
         validate.choice("contact_filter", self.contact_filter, contact.FILTERS)
         validate.choice("kinematics", self.kinematics, KINEMATICS)
-        if isinstance(self.coupling_reach_m, str) and self.coupling_reach_m != "all":
-            raise ValueError(
-                f"coupling_reach_m = {self.coupling_reach_m!r}: must be a number in [1, 5000] m or 'all'"
-            )
-        if self.coupling_reach_m not in (None, "all"):
-            validate.in_range("coupling_reach_m", self.coupling_reach_m, 1.0, 5000.0, "m")
+        if self.coupling_reach_m is not None:
+            train_mod.check_coupling_reach(self.coupling_reach_m)
         validate.choice("wheels", self.wheels, ("all", "seen"))
         if self.train is not None and not isinstance(self.train, Train):
             raise ValueError(f"train = {type(self.train).__name__}: must be a rollnoise_core Train or None")

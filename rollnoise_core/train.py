@@ -52,6 +52,21 @@ WAGON_BOGIE_CENTRES_M = 14.2
 FREIGHT_WHEEL_LOAD_N = 22.5e3 * 9.81 / 2
 MIN_SPACING_M = 1.0
 MAX_WHEELSETS = 128
+MAX_COUPLING_REACH_M = 5000.0
+
+
+def check_coupling_reach(value):
+    """A coupling reach as scenarios and the Simulator take it (not None): ``"all"`` (every
+    pair) or a distance in [MIN_SPACING_M, MAX_COUPLING_REACH_M] [m]; one-line ValueError
+    otherwise."""
+    if isinstance(value, str) and value != "all":
+        raise ValueError(
+            f"coupling_reach_m = {value!r}: must be a number in "
+            f"[{MIN_SPACING_M:g}, {MAX_COUPLING_REACH_M:g}] m or 'all'"
+        )
+    if value == "all":
+        return value
+    return validate.in_range("coupling_reach_m", value, MIN_SPACING_M, MAX_COUPLING_REACH_M, "m")
 
 
 @dataclass(frozen=True)
