@@ -128,7 +128,15 @@ OPTIONS: dict[str, Option] = {
         Option(
             "f_max_hz", float, 5000.0, "top of the band the outputs must be valid in", "Hz", 100.0, 100000.0
         ),
-        Option("ramp_s", float, 0.5, "start-up ramp of roughness and preloads", "s", 0.0, 60.0),
+        Option(
+            "ramp_s",
+            float,
+            0.5,
+            "start-up ramp of roughness and preloads (wheels: seen: at most 0.2 s)",
+            "s",
+            0.0,
+            60.0,
+        ),
         Option("threads", int, 1, "threads the trackside sensors run on", "", 1, 64),
         Option("chunk_size", int, 1024, "samples per chunk", "samples", 16, 65536),
         Option("duration_s", float, 10.0, "simulated time to stream; 0 = until stopped", "s", 0.0, 1e7),

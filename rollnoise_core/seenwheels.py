@@ -15,7 +15,10 @@ to the sample at which its rear wheelset has passed
 speed (the warm-up the leading wheelset gets by default, :func:`default_x_start`). It starts
 from the static equilibrium, as the whole train does at sample 0, and ramps its roughness and
 parametric excitation in over ``ramp_s`` from there, so no start-up transient falls inside any
-sensor's reach. Before and after, it holds its static equilibrium: force = preload, the
+sensor's reach. With ``wheels = 'seen'`` that ramp is at most RAMP_S (:func:`effective_ramp_s`):
+measured against stepping every wheel from a 0.5 s ramp, a coach at 200 km/h enters the reach
+with its contact force within 0.019 % (stiff pads) and 0.075 % (soft pads) of its static load
+(docs/engine.md §4.8). Before and after, it holds its static equilibrium: force = preload, the
 displacements of the static start, velocities and accelerations zero. A group with a measured
 wheelset (a measurement chain on a ``wheelset_<k>/...`` channel) is stepped throughout.
 
@@ -33,6 +36,7 @@ from .scenario import Scenario
 from .supportfaults import FAULT_REACH_M, correction_supports
 
 MARGIN_M = 1.0  # beyond the reach and the warm-up [m]
+RAMP_S = 0.2  # a coupling group's start-up ramp with wheels = 'seen', at most [s]
 PENDING, ACTIVE, DONE = 0, 1, 2
 
 
@@ -41,6 +45,12 @@ def site_points(scenario: Scenario) -> list[float]:
     and every corrected (faulted or varied) support."""
     points = [x for sn in scenario.sensors for x in (sn.x_m, *(sn.shear_gauges_m or ()))]
     return points + [n * scenario.track.spacing_m for n in correction_supports(scenario)]
+
+
+def effective_ramp_s(ramp_s: float, wheels: str) -> float:
+    """The start-up ramp of a run [s]: ``ramp_s``, with ``wheels = 'seen'`` at most RAMP_S, the
+    warm-up of every coupling group (module docstring)."""
+    return min(ramp_s, RAMP_S) if wheels == "seen" else ramp_s
 
 
 def default_x_start(scenario: Scenario, ramp_s: float, reach_m: float) -> float:

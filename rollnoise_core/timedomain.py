@@ -64,7 +64,7 @@ from .faultengine import FORMS as FAULT_FORMS
 from .outputstages import OutputStages
 from .railengines import FIT_FACTOR, HarmonicRail, TableRail, ir_truncation_error
 from .scenario import Scenario
-from .seenwheels import SeenWheels, default_x_start
+from .seenwheels import SeenWheels, default_x_start, effective_ramp_s
 from .sensors import WHEELSET_QUANTITIES
 from .span import Span
 from .trackside import FORMS
@@ -283,27 +283,26 @@ class Simulator:
     channels :func:`channel_names` (SI units, displacements positive downward, compression
     positive when pressed) of every wheelset, and what the output stages completed meanwhile.
 
-    fs_hz: sample rate; seed: roughness seed; ir_length_s: rail impulse-response length of
-    the table engine (the harmonic engine fits 1.5 times that); n_bins: source positions per
-    bay of the table engine; ramp_s: start-up ramp; contact_model: ``hertz`` (nonlinear, loss
-    of contact) or ``linear``; support: ``discrete`` or ``continuous`` rail support; f_max_hz:
-    top of the band the outputs must be valid in (fs >= 2.5 f_max); x_contact_m: contact
-    position in the bay for stationary kinematics (default midspan); x_start_m: track position
-    of the leading wheelset at sample 0 [m]; engine: ``harmonic`` or ``table`` (one wheelset);
-    progress: callable(fraction) shown while the rail is built; coupling: the rail coupling
-    between wheelsets (docs/engine.md §4.6); coupling_reach_m: couple only wheelsets at most
-    this far apart [m], >= 1, or ``"all"`` (every pair; None: the scenario's, whose None is the
-    track's default, couplingreach.py; what is left out: ``stats["rail"]["coupling_left_out"]``);
-    sensor_reach_m: the trackside sensors see wheels within this distance [m] (None: from the
-    track's decay, sensorreach.default_reach: 15 m on stiff pads, 44 m on soft); wheels: ``all``
-    (every wheelset stepped at every sample) or ``seen`` (a coupling group only while the
-    trackside sensors see it, with a warm-up before; otherwise it holds its static
-    equilibrium: seenwheels.py); None: the scenario's; sensor_form: the trackside sensors'
-    moving-to-fixed transfer, ``poles`` (exact heads and a fitted pole tail) or ``table`` (the
-    full table, the reference); None: trackside.DEFAULT_FORM (docs/engine.md §5); fault_form:
-    the wheels' transfers to and from support faults and varied supports, ``poles`` or
-    ``table`` (the reference); None: faultengine.DEFAULT_FORM (docs/engine.md §6); threads:
-    the trackside sensors run on this many threads, same results bit for bit.
+    fs_hz: sample rate; seed: roughness seed; ir_length_s: rail impulse-response length of the table
+    engine (the harmonic engine fits 1.5 times that); n_bins: source positions per bay of the table
+    engine; ramp_s: start-up ramp [s] (``seen`` wheels: at most 0.2 s, each group's, seenwheels.RAMP_S);
+    contact_model: ``hertz`` (nonlinear, loss of contact) or ``linear``; support: ``discrete`` or
+    ``continuous`` rail support; f_max_hz: top of the band the outputs must be valid in (fs >= 2.5 f_max);
+    x_contact_m: contact position in the bay for stationary kinematics (default midspan); x_start_m: track
+    position of the leading wheelset at sample 0 [m]; engine: ``harmonic`` or ``table`` (one wheelset);
+    progress: callable(fraction) shown while the rail is built; coupling: the rail coupling between
+    wheelsets (docs/engine.md §4.6); coupling_reach_m: couple only wheelsets at most this far apart [m],
+    >= 1, or ``"all"`` (every pair; None: the scenario's, whose None is the track's default,
+    couplingreach.py; what is left out: ``stats["rail"]["coupling_left_out"]``); sensor_reach_m: the
+    trackside sensors see wheels within this distance [m] (None: from the track's decay,
+    sensorreach.default_reach: 15 m on stiff pads, 44 m on soft); wheels: ``all`` (every wheelset stepped
+    at every sample) or ``seen`` (a coupling group only while the trackside sensors see it, with a warm-up
+    before; otherwise it holds its static equilibrium: seenwheels.py); None: the scenario's; sensor_form:
+    the trackside sensors' moving-to-fixed transfer, ``poles`` (exact heads and a fitted pole tail) or
+    ``table`` (the full table, the reference); None: trackside.DEFAULT_FORM (docs/engine.md §5);
+    fault_form: the wheels' transfers to and from support faults and varied supports, ``poles`` or
+    ``table`` (the reference); None: faultengine.DEFAULT_FORM (docs/engine.md §6); threads: the trackside
+    sensors run on this many threads, same results bit for bit.
     """
 
     def __init__(
@@ -343,7 +342,6 @@ class Simulator:
         ir = validate.in_range("ir_length_s", ir_length_s, 0.002, 2.0, "s")
         self.n_lags = max(16, int(round(ir * self.fs)))
         self.n_bins = validate.integer("n_bins", n_bins, 1, 1024)
-        self.ramp_n = int(round(options.check("ramp_s", ramp_s) * self.fs))
         self.contact_model = validate.choice("contact_model", contact_model, CONTACT_MODELS)
         self.support = validate.choice("support", support, SUPPORTS)
         self.engine = validate.choice("engine", engine, ENGINES)
@@ -362,7 +360,9 @@ class Simulator:
         self.fault_form = _form("fault_form", fault_form, FAULT_FORMS)
         self.wheels = validate.choice("wheels", scenario.wheels if wheels is None else wheels, WHEELS)
         self.threads = options.check("threads", threads)
-        x0 = default_x_start(scenario, ramp_s, self.sensor_reach) if x_start_m is None else x_start_m
+        self.ramp_n = int(round(effective_ramp_s(options.check("ramp_s", ramp_s), self.wheels) * self.fs))
+        ramp = self.ramp_n / self.fs
+        x0 = default_x_start(scenario, ramp, self.sensor_reach) if x_start_m is None else x_start_m
         self.x_start = validate.in_range("x_start_m", x0, -1e7, 1e7, "m")
         self.progress = progress
         self.use_cache = use_cache

@@ -11,7 +11,7 @@ import pytest
 
 from rollnoise_core import spectra, train
 from rollnoise_core.scenario import from_parameters
-from rollnoise_core.seenwheels import coupling_groups
+from rollnoise_core.seenwheels import RAMP_S, coupling_groups
 from rollnoise_core.sensors import Measurement, TracksideSensor
 from rollnoise_core.timedomain import Simulator
 
@@ -49,7 +49,7 @@ def test_seen_wheels_give_the_sensor_channels_of_the_full_computation():
     with every coupling: each channel within 0.3 dB per 1/3-octave band from 100 Hz to 5 kHz
     over the passage, and the wheel load within 0.5 % of the static load at every instant."""
     ref_sim, ref = passage(coach(coupling_reach_m="all"))
-    sim, fast = passage(coach(coupling_reach_m=3.0, wheels="seen"))
+    sim, fast = passage(coach(coupling_reach_m=3.0, wheels="seen"), x_start_m=ref_sim.x_start)
     assert sim.stats["wheels"]["groups"] == 2 and sim.stats["wheels"]["stepped_share"] < 0.9
     assert ref_sim.stats["wheels"]["stepped_share"] == 1.0
     fs = sim.trackside.fs
@@ -81,6 +81,26 @@ def test_unseen_wheels_rest_in_their_static_equilibrium():
     assert disp[0] == disp[-1]  # the same static state before and after
     share = sim.stats["wheels"]["stepped_share"]
     assert 0.1 < share < 0.9
+
+
+def test_a_group_enters_the_reach_warmed_up():
+    """A coupling group switched on by ``wheels = 'seen'`` ramps in over seenwheels.RAMP_S
+    (0.2 s), not the run's 0.5 s: once a wheelset is within the sensors' reach its contact
+    force is that of the same wheelset stepped from sample 0 after the 0.5 s ramp (same start,
+    couplings and roughness) within 0.1 % of the static load (measured 0.013 %; a 0.02 s ramp
+    leaves 0.22 %)."""
+    s = coach(coupling_reach_m=3.0)
+    ref_sim, ref = passage(s)
+    sim, fast = passage(s.replace(wheels="seen"), x_start_m=ref_sim.x_start)
+    assert sim.ramp_n == round(RAMP_S * sim.fs) < ref_sim.ramp_n
+    t = np.arange(ref["wheelsets"].shape[1]) / sim.fs
+    reach = (30.2475 - sim.sensor_reach, 33.1 + sim.sensor_reach)
+    for k, w in enumerate(s.wheelsets):
+        x = sim.x_start - w.offset_m + s.speed_mps * t
+        inside = (x >= reach[0]) & (x <= reach[1])
+        row = sim.names.index(f"wheelset_{k}/contact_force")
+        a, b = ref["wheelsets"][row, inside], fast["wheelsets"][row, inside]
+        assert np.std(a) > 100.0 and np.max(np.abs(b - a)) < 1e-3 * s.preload_n, k
 
 
 def test_a_measured_wheelset_is_stepped_throughout():

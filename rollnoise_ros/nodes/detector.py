@@ -32,6 +32,7 @@ import time  # noqa: E402
 
 from rollnoise_core.monitoring import DETECTION_TYPES, Monitor  # noqa: E402
 from rollnoise_core.scenario import Scenario  # noqa: E402
+from rollnoise_core.seenwheels import effective_ramp_s  # noqa: E402
 from rollnoise_core.timedomain import DEFAULT_RAMP_S  # noqa: E402
 from rollnoise_interfaces.msg import Detection, VibrationChunk  # noqa: E402
 from rollnoise_interfaces.msg import Scenario as ScenarioMsg  # noqa: E402
@@ -76,7 +77,7 @@ class DetectorNode(RollnoiseNode):
             "start_s",
             DEFAULT_RAMP_S,
             "Axle-box samples before this stream time are skipped (the simulator's start-up "
-            "ramp, over which the roughness grows)",
+            "ramp, over which the roughness grows; with wheels: seen at most 0.2 s, as the ramp)",
             lo=0.0,
             hi=3600.0,
             unit="s",
@@ -219,7 +220,7 @@ class DetectorNode(RollnoiseNode):
                     s,
                     self.p["wild_channels"],
                     self.p["axlebox_channels"],
-                    self.p["start_s"],
+                    effective_ramp_s(self.p["start_s"], s.wheels),
                     self.p["displacement_channels"],
                 )
                 self._signs = self._channel_signs(s)
