@@ -129,6 +129,9 @@ NO_FAULTS = fk.FaultArrays(
     np.zeros(0),
     *(np.zeros((0, 0)),) * 4,
     *(np.zeros((0, fk.GROUP, 0)),) * 2,
+    np.zeros((0, 0, 0)),
+    *(np.zeros((0, 0)),) * 2,
+    np.zeros((0, fk.GROUP, 0)),
 )  # the kernel's argument without faults
 
 
@@ -223,12 +226,31 @@ class FaultSet:
         index = np.array(self.supports) - min(self.supports)
         n_sep = min(int(index.max()) + 1, int(max(-rel[0], rel[-1]) / d) + 2)  # then zero rows
         sep = np.vstack([separation_rows(rows, rel, step, d, n_sep), np.zeros((1, n_lags))])
+        n_rows, n_w = rows.shape[0], len(s.wheelsets)
+        self.form = DEFAULT_FORM if form is None else validate.choice("fault_form", form, FORMS)
+        heads, lam, res, sres = n_lags, np.zeros(0), np.zeros((2, n_rows + 2, 0)), np.zeros((n_sep + 1, 0))
+        self.pole_error = None
+        if self.form == "poles":
+            fit = faultpoles.fit(tr, spec, rows, f2w, speed, TAPER_M, use_cache)
+            heads = faultpoles.head_lags(fs_hz, n_lags)
+            lam = trackside.four_lanes(np.asarray(fit["lam"], float))
+            res = np.zeros((2, n_rows + 2, lam.size))  # + zero rows
+            res[0, :n_rows] = trackside.four_lanes(np.asarray(fit["w2f_res"], float))
+            res[1, :n_rows] = trackside.four_lanes(np.asarray(fit["f2w_res"], float))
+            self.pole_error = tuple(float(e) for e in fit["error"])
+            # the faults on each other: the separation rows' heads, and their tails on the same
+            # poles, the residues averaged as the rows are; ``sep`` becomes the model that runs
+            sres = separation_rows(np.asarray(fit["w2f_res"], float), rel, step, d, n_sep)
+            sres = np.vstack([sres, np.zeros((1, sres.shape[1]))])
+            sep[:, heads:] = faultpoles.tails(np.asarray(fit["lam"], float), sres, n_lags - heads)
+            sres = trackside.four_lanes(sres)
         ff = sep[np.minimum(np.abs(index[:, None] - index[None, :]), n_sep)]  # at x_g after x_a
         near = np.abs(ff).max(axis=2) > 0.0  # pairs within the reach (the others: zero rows)
-        chat, fwd, inv = spatial_form(sep, index)
+        chat, fwd, inv = spatial_form(np.hstack([sep[:, :heads], sres]), index)
+        chat, cres = chat[:, :heads], chat[:, heads:]  # the bins' heads, and their tails' residues
         self.ff_form = ff_form(chat.shape[0], int(near.sum()))
         if self.ff_form == "direct":
-            chat, fwd, inv = chat[:0], fwd[:, :0], inv[:, :, :0]
+            chat, fwd, inv, cres = chat[:0], fwd[:, :0], inv[:, :, :0], cres[:0]
         else:
             near = np.zeros_like(near)
         law, pad, bal, state = _laws(s, self.supports, factors, 1.0 / fs_hz)
@@ -240,27 +262,17 @@ class FaultSet:
                 f"({self.unstable_poles} pole(s) outside the unit circle; docs/engine.md §6, "
                 "Stability); use smaller factors, or a higher fs_hz (51200 Hz raises the limit)"
             )
-        n_rows, n_w = rows.shape[0], len(s.wheelsets)
-        self.form = DEFAULT_FORM if form is None else validate.choice("fault_form", form, FORMS)
-        heads, lam, res = n_lags, np.zeros(0), np.zeros((2, n_rows + 2, 0))
-        self.pole_error = None
-        if self.form == "poles":
-            fit = faultpoles.fit(tr, spec, rows, f2w, speed, TAPER_M, use_cache)
-            heads = faultpoles.head_lags(fs_hz, n_lags)
-            lam = trackside.four_lanes(np.asarray(fit["lam"], float))
-            res = np.zeros((2, n_rows + 2, lam.size))  # + zero rows
-            res[0, :n_rows] = trackside.four_lanes(np.asarray(fit["w2f_res"], float))
-            res[1, :n_rows] = trackside.four_lanes(np.asarray(fit["f2w_res"], float))
-            self.pole_error = tuple(float(e) for e in fit["error"])
         # every support sits at bay phase 0, so all share one w2f and one f2w table (the
         # kernels read row 0 of their first axis)
         tables = np.zeros((2, 1, n_rows + 2, heads + fk.GROUP))  # + zero rows and lags
         tables[0, 0, :n_rows, :heads] = rows[:, :heads]
         tables[1, 0, :n_rows, :heads] = f2w[:, :heads]
         # + zero rows and lags; the spatial form reads only lag 0 (each support's own response)
-        kept = n_lags if self.ff_form == "direct" else 1
+        kept = heads if self.ff_form == "direct" else 1
         ff_padded = np.zeros((n_f, n_f + 2, kept + fk.GROUP))
         ff_padded[:, :n_f, :kept] = ff[:, :, :kept]
+        ff_res = np.zeros((n_f, n_f + 2, lam.size))  # the direct pairs' tails (pole form)
+        ff_res[:, :n_f] = sres[np.minimum(np.abs(index[:, None] - index[None, :]), n_sep)] * near[..., None]
         rec_rows = np.zeros((3, n_f, max(n_w, n_f), fk.GROUP), np.int64)
         rec_wts = np.zeros((5, n_f, max(n_w, n_f), fk.GROUP))
         fk.reset(rec_rows, rec_wts, n_rows, n_f)
@@ -296,6 +308,10 @@ class FaultSet:
             np.zeros((n_w, lam.size)),
             np.zeros((n_f, fk.GROUP, lam.size)),
             np.zeros((n_w, fk.GROUP, lam.size)),
+            ff_res,
+            np.ascontiguousarray(cres),
+            np.zeros((2 * chat.shape[0], lam.size)),
+            np.zeros((2 * chat.shape[0], fk.GROUP, lam.size)),
         )
         off = [abs(ff[a, g, 0]) / abs(ff[a, a, 0]) for a in range(n_f) for g in range(n_f) if g != a]
         self.cross_lag0 = max(off, default=0.0)  # left out of the same-sample solve (faultkernels)
@@ -316,7 +332,7 @@ class FaultSet:
             n = min(rings[name].shape[1], kept.shape[1])
             rings[name][:, :n] = kept[:, :n]
         if np.array_equal(self.arrays.lam, old.arrays.lam):
-            rings |= {"fstate": old.arrays.fstate, "wstate": old.arrays.wstate}
+            rings |= {"fstate": old.arrays.fstate, "wstate": old.arrays.wstate, "bstate": old.arrays.bstate}
         self.arrays = self.arrays._replace(**rings, state=old.arrays.state, mode=old.arrays.mode)
 
     def for_call(self, x: np.ndarray) -> fk.FaultArrays:

@@ -16,11 +16,13 @@ The periodic track carries the rest, through three tables of its displacement re
   one table each for all faults (every support sits at bay phase 0; rows relative to x0_f);
 * ``ff[f, g, j]``: at x_g after an impulse at x_f.
 
-In the pole form (faultpoles.py) ``w2f`` and ``f2w`` hold only their heads, H lags, and their
-tails from lag H are ``Re sum_p R_p(r) lam_p^(j - H)`` on poles shared by both: each fault keeps
-a state per pole fed by the wheels (``wres``), each wheel one fed by the faults (``fres``), and
-after each group the states advance and their sum goes into the rings H samples on
-(:func:`_tails`). In the table form the pole arrays are empty and the heads are the tables.
+In the pole form (faultpoles.py) ``w2f``, ``f2w`` and ``ff`` hold only their heads, H lags, and
+their tails from lag H are ``Re sum_p R_p(r) lam_p^(j - H)`` on poles shared by all three: each
+fault keeps a state per pole fed by the wheels (``wres``) and by the other faults (``ffres``),
+each wheel one fed by the faults (``fres``), and after each group the states advance and their
+sum goes into the rings H samples on (:func:`_tails`); in the spatial form each bin's ring gets
+its tail from states of its own (``cres``, ``bstate``). In the table form the pole arrays are
+empty and the heads are the tables.
 
 **The faults on each other** (``ff``) go one of two ways, whichever costs fewer multiply-adds
 (faultengine.FaultSet): *direct*, one pass per pair within reach (``near``), or *spatial*: every
@@ -68,11 +70,13 @@ GROUP = 4  # the samples whose later lags go into the rings in one pass (kernels
 # poles, real parts then imaginary parts, in four lanes; wres, fres (n_rows + 2, 2 S) their
 # residues per row (zero rows last); fstate (n_f, 2 S), wstate (n_w, 2 S) the tails' states
 # of the faults and of the wheels; fpin (n_f, GROUP, 2 S), wpin (n_w, GROUP, 2 S) a group's
-# inputs
+# inputs; the faults on each other on the same poles: ffres (n_f, n_f + 2, 2 S) the direct
+# pairs' residues, cres (n_b, 2 S) the bins' (spatial form), bstate (2 n_b, 2 S) and bpin
+# (2 n_b, GROUP, 2 S) the bins' states and a group's inputs
 FaultArrays = namedtuple(
     "FaultArrays",
     "w2f f2w ff x0 step law pad bal state ring acc coef rows wts mode x out dt near "
-    "sring chat sfwd sinv swts lam wres fres fstate wstate fpin wpin",
+    "sring chat sfwd sinv swts lam wres fres fstate wstate fpin wpin ffres cres bstate bpin",
 )
 C_D0 = 0  # rho0_h - rho0_f
 C_D1 = 1  # rho1_h - rho1_f
@@ -174,7 +178,7 @@ def _set_coef(law, pad, bal, state, coef, ff, f, closed, dt):
 @njit(cache=True, _nrt=False)
 def begin(
     w2f, x0, step, law, pad, bal, state, coef, ff, ring, acc, mode, xs, i, g, active, dt, sring, sinv, hk,
-    fstate, wstate,
+    fstate, wstate, bstate,
 ):  # fmt: skip
     """Start of sample i (absolute index g, ring slot hk): whether the faults take part. They
     rest (skipped, force 0) from the start until a wheel comes within reach, and again once no
@@ -199,6 +203,7 @@ def begin(
         sring[:] = 0.0
         fstate[:] = 0.0
         wstate[:] = 0.0
+        bstate[:] = 0.0
         mode[M_IDLE] = 1.0
         return False
     for f in range(n_f):
@@ -354,6 +359,29 @@ def _inputs(pin, u, res, rows, wts, i_row, i_a, f, a):
 
 
 @njit(cache=True, _nrt=False, fastmath={"contract"})
+def _inputs_row(pin, res, wts, i_a, f, g):
+    """The pole form's inputs of a recorded direct pair (f into g, one row): ``pin[g, k] +=
+    wts[i_a, f, g, k] res[f, g]`` for the group's samples k."""
+    for k in range(GROUP):
+        c = wts[i_a, f, g, k]
+        if c == 0.0:
+            continue
+        for p in range(res.shape[2]):
+            pin[g, k, p] += c * res[f, g, p]
+
+
+@njit(cache=True, _nrt=False, fastmath={"contract"})
+def _bin_inputs(pin, swts, cres):
+    """The spatial form's tails' inputs: ``pin[r, k] += swts[r, k] cres[r // 2]`` for each bin's
+    real and imaginary ring r and the group's samples k."""
+    for r in range(swts.shape[0]):
+        for k in range(GROUP):
+            c = swts[r, k]
+            for p in range(cres.shape[1]):
+                pin[r, k, p] += c * cres[r // 2, p]
+
+
+@njit(cache=True, _nrt=False, fastmath={"contract"})
 def _tails(state, pin, lam, ring, hh, lag):
     """The pole form's tails over a group (its next ring slot hh): per row u of ``state`` and
     sample k, ``s <- lam s + pin[u, k]`` (complex, per pole) and ``ring[u, hh - GROUP + k +
@@ -377,15 +405,16 @@ def _tails(state, pin, lam, ring, hh, lag):
 
 @njit(cache=True, _nrt=False)
 def group_pass(
-    w2f, f2w, ff, ring, rows, wts, hh, rings, sring, chat, swts, lam, wres, fres, fstate, wstate, fpin, wpin
-):
+    w2f, f2w, ff, ring, rows, wts, hh, rings, sring, chat, swts, lam, wres, fres, fstate, wstate, fpin, wpin,
+    ffres, cres, bstate, bpin,
+):  # fmt: skip
     """After a group (its next ring slot hh): the recorded lags from the group's end on,
-    wheels into faults, faults into wheels (their heads, and in the pole form their tails from
-    the head's end on) and faults into faults (the pairs within reach, or the spatial form's
-    bins); the records reset to zero weights on the tables' zero rows."""
+    wheels into faults, faults into wheels and faults into faults (the pairs within reach, or
+    the spatial form's bins): their heads, and in the pole form their tails from the head's end
+    on; the records reset to zero weights on the tables' zero rows."""
     n_f, n_w, n = ring.shape[0], rings.shape[0], w2f.shape[2] - GROUP - 1
     direct = chat.shape[0] == 0
-    n_ff = (ff.shape[2] if direct else chat.shape[1]) - GROUP - 1  # ff is never in the pole form
+    n_ff = (ff.shape[2] if direct else chat.shape[1]) - GROUP - 1
     for f in range(n_f):
         for a in range(n_w):
             _pass(ring, f, hh, w2f, 0, rows, wts, 0, 0, f, a, n)
@@ -396,11 +425,16 @@ def group_pass(
         if direct:
             for g in range(n_f):
                 _pass_row(ring, g, hh, ff, f, rows, wts, 2, 4, f, g, n_ff)
+                if lam.size:
+                    _inputs_row(fpin, ffres, wts, 4, f, g)
     if not direct:
+        if lam.size:
+            _bin_inputs(bpin, swts, cres)
         _spatial_pass(sring, chat, swts, hh, n_ff)
     if lam.size:
         _tails(fstate, fpin, lam, ring, hh, n + 1)
         _tails(wstate, wpin, lam, rings, hh, n + 1)
+        _tails(bstate, bpin, lam, sring, hh, n + 1)
     reset(rows, wts, w2f.shape[1] - 2, ff.shape[1] - 1)
 
 

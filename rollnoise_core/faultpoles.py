@@ -66,3 +66,13 @@ def fit(tr, spec, rows: np.ndarray, f2w: np.ndarray, speed_mps: float, taper_m: 
         "f2w_res": f["res"],
         "error": np.array([float(w["error"]), float(f["error"])]),
     }
+
+
+def tails(lam: np.ndarray, res: np.ndarray, n: int) -> np.ndarray:
+    """The tails of the pole form from the head's end on, ``Re sum_p R_p(r) lam_p^k`` for
+    k = 0 .. n - 1 (rows, n): ``lam`` (2 S,) and ``res`` (rows, 2 S) as :func:`fit` gives them
+    (real parts, then imaginary parts)."""
+    n_s = lam.size // 2
+    z = lam[:n_s] + 1j * lam[n_s:]
+    r = res[:, :n_s] + 1j * res[:, n_s:]
+    return (r @ (z[:, None] ** np.arange(n)[None, :])).real

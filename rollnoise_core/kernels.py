@@ -444,6 +444,7 @@ def run_harmonic(model, inp, head, banks, wheel, params, state, out, faults):
     f_sring, f_chat, f_sfwd, f_sinv, f_swts = faults.sring, faults.chat, faults.sfwd, faults.sinv, faults.swts
     f_lam, f_wres, f_fres, f_fpin, f_wpin = faults.lam, faults.wres, faults.fres, faults.fpin, faults.wpin
     f_fstate, f_wstate = faults.fstate, faults.wstate
+    f_ffres, f_cres, f_bstate, f_bpin = faults.ffres, faults.cres, faults.bstate, faults.bpin
     n_f = f_law.shape[0]
     live = False  # the faults take part in this sample (faultkernels.begin)
     y_tail = np.zeros(n_w)
@@ -496,7 +497,7 @@ def run_harmonic(model, inp, head, banks, wheel, params, state, out, faults):
             if n_f:
                 live = fk.begin(
                     f_w2f, f_x0, f_step, f_law, f_pad, f_bal, f_state, f_coef, f_ff, f_ring, f_acc,
-                    f_mode, f_x, i, g, active, f_dt, f_sring, f_sinv, h + k, f_fstate, f_wstate,
+                    f_mode, f_x, i, g, active, f_dt, f_sring, f_sinv, h + k, f_fstate, f_wstate, f_bstate,
                 )  # fmt: skip
                 group_live |= live
             for a in range(n_w):
@@ -614,7 +615,7 @@ def run_harmonic(model, inp, head, banks, wheel, params, state, out, faults):
         if group_live:
             fk.group_pass(
                 f_w2f, f_f2w, f_ff, f_ring, f_rows, f_wts, hh, ring, f_sring, f_chat, f_swts, f_lam,
-                f_wres, f_fres, f_fstate, f_wstate, f_fpin, f_wpin,
+                f_wres, f_fres, f_fstate, f_wstate, f_fpin, f_wpin, f_ffres, f_cres, f_bstate, f_bpin,
             )  # fmt: skip
         h += GROUP
         if h >= block:

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import rollnoise_core as rc
-from rollnoise_core import faultengine, spectra, trackside
+from rollnoise_core import faultengine, faultpoles, spectra, trackside
 from rollnoise_core.supportfaults import FAULT_REACH_M, VoidedSleeper
 from rollnoise_core.timedomain import Simulator
 from rollnoise_core.variability import SupportVariability
@@ -136,6 +136,26 @@ def test_the_pole_form_keeps_the_tables():
         c = names.index(q)
         levels = [spectra.band_power(*spectra.welch(x[c, start:], 25600.0, 4096), centres) for x in (a, b)]
         assert np.abs(10 * np.log10(levels[0] / levels[1])).max() < 0.05, q
+
+
+def test_the_faults_on_each_other_keep_their_tables_in_the_pole_form():
+    """Three voided sleepers in a row (the direct pairs): each pair's response in the pole form,
+    its head and its tail on the shared poles (``ffres``), against the whole table of the
+    table form, within 2e-3 of the largest value over all 1024 lags (measured 7.3e-4); the
+    tails beyond the head are a few per cent of it, so without them it fails."""
+    voids = rc.case("stiff-200").replace(support_faults=tuple(VoidedSleeper(n, 1e-3) for n in (29, 30, 31)))
+    poles, table = (faultengine.FaultSet(voids, 25600.0, 1024, 4096, form=f) for f in faultengine.FORMS)
+    assert poles.ff_form == table.ff_form == "direct"
+    n_f, a = len(poles), poles.arrays
+    head = a.ff.shape[2] - 4  # GROUP zero lags after it
+    want = table.arrays.ff[:, :n_f, :1024]
+    got = np.zeros_like(want)
+    got[..., :head] = a.ff[:, :n_f, :head]
+    tails = faultpoles.tails(a.lam, a.ffres[:, :n_f].reshape(n_f * n_f, -1), 1024 - head)
+    got[..., head:] = tails.reshape(n_f, n_f, -1)
+    big = np.abs(want).max()
+    assert np.abs(want[..., head:]).max() > 0.02 * big
+    assert np.abs(got - want).max() < 2e-3 * big
 
 
 def test_every_speed_on_a_track_has_the_same_poles():

@@ -7,7 +7,7 @@ import pytest
 from test_supportfaults import FS, _drive
 
 import rollnoise_core as rc
-from rollnoise_core import faultengine, supportloop, supports
+from rollnoise_core import faultengine, faultpoles, supportloop, supports
 from rollnoise_core import faultkernels as fk
 from rollnoise_core.faultengine import support_law
 from rollnoise_core.supportfaults import StiffnessStep
@@ -76,8 +76,14 @@ def _fault_set(factor, length_m):
 
 
 def _tables(fault_set):
+    """The loop as the engine runs it: ``ff``'s heads and, in the pole form, their tails on the
+    shared poles (faultpoles.tails) to the tables' 1024 lags; the supports' laws."""
     a, n_f = fault_set.arrays, len(fault_set)
-    return a.ff[:, :n_f, : -fk.GROUP], a.law, a.pad, a.bal
+    ff = a.ff[:, :n_f, : -fk.GROUP]
+    if a.lam.size:
+        tails = faultpoles.tails(a.lam, a.ffres[:, :n_f].reshape(n_f * n_f, -1), 1024 - ff.shape[2])
+        ff = np.concatenate([ff, tails.reshape(n_f, n_f, -1)], axis=2)
+    return ff, a.law, a.pad, a.bal
 
 
 def test_the_pole_count_predicts_the_loop_run_sample_by_sample(monkeypatch):
