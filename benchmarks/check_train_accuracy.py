@@ -8,7 +8,8 @@ wheelset at every sample, the full sensor tables over FULL_REACH_M (where the ro
 stiff track have fallen to 1e-4 of their largest). Same roughness seed, the same start, whole
 passages. Prints, per channel kind, the largest 1/3-octave band difference from 100 Hz to
 5 kHz over the passage (trackside channels; the wheelsets' contact force and rail
-acceleration while the sensors see them) and the largest wheel-load difference relative to
+acceleration while the sensors see them: from the sample at which each enters their reach,
+after its group's warm-up, until it leaves) and the largest wheel-load difference relative to
 the static load at any instant.
 
 Run: python benchmarks/check_train_accuracy.py
@@ -76,14 +77,16 @@ def compare(label, s):
             load = np.max(np.abs(fast[key][5] - full[key][5])) / s.preload_n
             worst["wheel_load / P0 [%]"] = max(worst.get("wheel_load / P0 [%]", 0.0), 100 * float(load))
     names = list(fast_sim.names)
-    for k in range(len(s.wheelsets)):  # the wheelset channels while the sensors see them
-        steps = ~fast_sim._seen.at_rest(k, 0, fast[""].shape[1], 0)
+    pts = [x for sn in s.sensors for x in (sn.x_m, *(sn.shear_gauges_m or ()))]
+    t = np.arange(fast[""].shape[1]) / FS
+    for k, w in enumerate(s.wheelsets):  # the wheelset channels while the sensors see them
+        x = fast_sim.x_start - w.offset_m + s.speed_mps * t
+        seen = (x >= min(pts) - fast_sim.sensor_reach) & (x <= max(pts) + fast_sim.sensor_reach)
         for q in ("contact_force", "rail_acceleration"):
             i = names.index(f"wheelset_{k}/{q}")
             kind = "force" if q == "contact_force" else "acceleration"
-            a, b = full[""][i][steps], fast[""][i][steps]
-            start = int(0.5 * FS)  # after the group's own ramp
-            d = float(np.max(np.abs(levels(b[start:], FS, kind) - levels(a[start:], FS, kind))))
+            a, b = full[""][i][seen], fast[""][i][seen]
+            d = float(np.max(np.abs(levels(b, FS, kind) - levels(a, FS, kind))))
             worst[f"wheelset {q}"] = max(worst.get(f"wheelset {q}", 0.0), d)
     print(
         f"{label}: full {full_sim.stats['rail']['states']} states, "
