@@ -15,7 +15,9 @@ to the sample at which its rear wheelset has passed
 speed (the warm-up the leading wheelset gets by default, :func:`default_x_start`). It starts
 from the static equilibrium, as the whole train does at sample 0, and ramps its roughness and
 parametric excitation in over ``ramp_s`` from there, so no start-up transient falls inside any
-sensor's reach. With ``wheels = 'seen'`` that ramp is at most RAMP_S (:func:`effective_ramp_s`):
+sensor's reach. With ``wheels = 'seen'`` that ramp is at most RAMP_S (:func:`effective_ramp_s`;
+the run still starts where the full ``ramp_s`` puts it, :func:`default_x_start`, so a scenario's
+roughness and wheel angles are those of every wheel stepped, and the leading group waits there):
 measured against stepping every wheel from a 0.5 s ramp, a coach at 200 km/h enters the reach
 with its contact force within 0.019 % (stiff pads) and 0.075 % (soft pads) of its static load
 (docs/engine.md §4.8). Before and after, it holds its static equilibrium: force = preload, the

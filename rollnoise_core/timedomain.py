@@ -361,8 +361,7 @@ class Simulator:
         self.wheels = validate.choice("wheels", scenario.wheels if wheels is None else wheels, WHEELS)
         self.threads = options.check("threads", threads)
         self.ramp_n = int(round(effective_ramp_s(options.check("ramp_s", ramp_s), self.wheels) * self.fs))
-        ramp = self.ramp_n / self.fs
-        x0 = default_x_start(scenario, ramp, self.sensor_reach) if x_start_m is None else x_start_m
+        x0 = default_x_start(scenario, ramp_s, self.sensor_reach) if x_start_m is None else x_start_m
         self.x_start = validate.in_range("x_start_m", x0, -1e7, 1e7, "m")
         self.progress = progress
         self.use_cache = use_cache
