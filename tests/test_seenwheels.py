@@ -103,6 +103,14 @@ def test_a_group_enters_the_reach_warmed_up():
         assert np.std(a) > 100.0 and np.max(np.abs(b - a)) < 1e-3 * s.preload_n, k
 
 
+def test_the_shorter_warm_up_keeps_the_start():
+    """The groups' shorter ramp does not move the run's default start: a scenario's roughness
+    and wheel angles (a flat's angle_rad refers to sample 0) are those of every wheel stepped."""
+    s = coach(coupling_reach_m=3.0)
+    seen, every = Simulator(s.replace(wheels="seen")), Simulator(s)
+    assert seen.ramp_n < every.ramp_n and seen.x_start == every.x_start
+
+
 def test_a_measured_wheelset_is_stepped_throughout():
     s = coach(coupling_reach_m=3.0, wheels="seen")
     s = s.replace(measurements=(Measurement("axlebox_3", "wheelset_3/axlebox_acceleration", 12800.0),))
