@@ -25,7 +25,7 @@ def test_stopped_consumers_report_what_they_lost(tmp_path, procs):
             H.bindir() / "rollnoise",
             "up",
             "--duration",
-            9,
+            14,  # the stream goes on after the move, which on a loaded host came 3 s after the resume
             "--out",
             out,
             "--json",
