@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from rollnoise_core import scenario_file, spectra, train
+from rollnoise_core.seenwheels import site_points
 from rollnoise_core.timedomain import Simulator
 
 FS = 25600.0
@@ -38,8 +39,7 @@ def section(base, n_coaches: int):
 def run(s, n=None, **kw):
     sim = Simulator(s, fs_hz=FS, seed=5, **kw)
     if n is None:  # the whole passage
-        pts = [x for sn in s.sensors for x in (sn.x_m, *(sn.shear_gauges_m or ()))]
-        end = max(pts) + sim.sensor_reach + s.wheelsets[-1].offset_m
+        end = max(site_points(s)) + sim.sensor_reach + s.wheelsets[-1].offset_m
         n = int(np.ceil((end - sim.x_start) / s.speed_mps * FS))
     out: dict[str, list] = {}
     for span in sim.spans(n, 4096):
@@ -77,7 +77,7 @@ def compare(label, s):
             load = np.max(np.abs(fast[key][5] - full[key][5])) / s.preload_n
             worst["wheel_load / P0 [%]"] = max(worst.get("wheel_load / P0 [%]", 0.0), 100 * float(load))
     names = list(fast_sim.names)
-    pts = [x for sn in s.sensors for x in (sn.x_m, *(sn.shear_gauges_m or ()))]
+    pts = site_points(s)
     t = np.arange(fast[""].shape[1]) / FS
     for k, w in enumerate(s.wheelsets):  # the wheelset channels while the sensors see them
         x = fast_sim.x_start - w.offset_m + s.speed_mps * t

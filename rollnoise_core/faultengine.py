@@ -244,7 +244,8 @@ class FaultSet:
             sres = np.vstack([sres, np.zeros((1, sres.shape[1]))])
             sep[:, heads:] = faultpoles.tails(np.asarray(fit["lam"], float), sres, n_lags - heads)
             sres = trackside.four_lanes(sres)
-        ff = sep[np.minimum(np.abs(index[:, None] - index[None, :]), n_sep)]  # at x_g after x_a
+        apart = np.minimum(np.abs(index[:, None] - index[None, :]), n_sep)  # separations, then zero rows
+        ff = sep[apart]  # at x_g after x_a
         near = np.abs(ff).max(axis=2) > 0.0  # pairs within the reach (the others: zero rows)
         chat, fwd, inv = spatial_form(np.hstack([sep[:, :heads], sres]), index)
         chat, cres = chat[:, :heads], chat[:, heads:]  # the bins' heads, and their tails' residues
@@ -272,7 +273,7 @@ class FaultSet:
         ff_padded = np.zeros((n_f, n_f + 2, kept + fk.GROUP))
         ff_padded[:, :n_f, :kept] = ff[:, :, :kept]
         ff_res = np.zeros((n_f, n_f + 2, lam.size))  # the direct pairs' tails (pole form)
-        ff_res[:, :n_f] = sres[np.minimum(np.abs(index[:, None] - index[None, :]), n_sep)] * near[..., None]
+        ff_res[:, :n_f] = sres[apart] * near[..., None]
         rec_rows = np.zeros((3, n_f, max(n_w, n_f), fk.GROUP), np.int64)
         rec_wts = np.zeros((5, n_f, max(n_w, n_f), fk.GROUP))
         fk.reset(rec_rows, rec_wts, n_rows, n_f)

@@ -11,7 +11,7 @@ import pytest
 
 from rollnoise_core import spectra, train
 from rollnoise_core.scenario import from_parameters
-from rollnoise_core.seenwheels import RAMP_S, coupling_groups
+from rollnoise_core.seenwheels import RAMP_S, coupling_groups, site_points
 from rollnoise_core.sensors import Measurement, TracksideSensor
 from rollnoise_core.timedomain import Simulator
 
@@ -94,7 +94,7 @@ def test_a_group_enters_the_reach_warmed_up():
     sim, fast = passage(s.replace(wheels="seen"), x_start_m=ref_sim.x_start)
     assert sim.ramp_n == round(RAMP_S * sim.fs) < ref_sim.ramp_n
     t = np.arange(ref["wheelsets"].shape[1]) / sim.fs
-    reach = (30.2475 - sim.sensor_reach, 33.1 + sim.sensor_reach)
+    reach = (min(site_points(s)) - sim.sensor_reach, max(site_points(s)) + sim.sensor_reach)
     for k, w in enumerate(s.wheelsets):
         x = sim.x_start - w.offset_m + s.speed_mps * t
         inside = (x >= reach[0]) & (x <= reach[1])
